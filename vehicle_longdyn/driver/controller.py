@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Dict
+from typing import Callable, Dict, Tuple
 
 import numpy as np
 
@@ -59,7 +59,7 @@ from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics.records import PedalCycle
 
-__all__ = ['DriverParams', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
+__all__ = ['DriverParams', 'ControlState', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
 
 _THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
 _STANDSTILL_M_PER_S = 0.05
@@ -132,6 +132,22 @@ class DriverParams:
         if self.torque_margin > 1.0:
             raise ValueError(f'driver.torque_margin = {self.torque_margin!r} is invalid: '
                              'allowed > 0 and <= 1')
+
+
+@dataclass
+class ControlState:
+    """What the control law remembers from one control period to the next.
+
+    ``integral`` of the speed error (m), ``braking`` (brake mode of the hysteresis),
+    ``gear_cmd`` (the gear asked for, 0 = neutral), ``since_shift_s`` (time since the last
+    gear decision) and ``wot_s`` (how long the throttle has been full).
+    """
+
+    integral: float = 0.0
+    braking: bool = False
+    gear_cmd: int = 0
+    since_shift_s: float = 1e9
+    wot_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -292,6 +308,99 @@ class Driver:
             return max(current, 1)
         return strongest if best is None else best
 
+    # -- one control period ---------------------------------------------------------------------
+    def initial_state(self, gear: int) -> 'ControlState':
+        """The controller's memory at the start, the vehicle in ``gear`` (0 = neutral)."""
+        gear_cmd = gear if self.manual else 0
+        return ControlState(gear_cmd=gear_cmd,
+                            since_shift_s=0.0 if gear_cmd > 0 else 1e9)   # kept for the dwell
+
+    def control(self, state: 'ControlState', t: float, v: float, engaged: int,
+                ref: Callable[[float], float], refs: Callable[[np.ndarray], np.ndarray],
+                grade_force_n: float = 0.0) -> Tuple[float, float, int]:
+        """Throttle, brake and gear for the control period that starts at ``t``.
+
+        ``v`` is the measured speed and ``engaged`` the engaged gear (0 in neutral and while a
+        shift is in progress); ``ref(t)`` / ``refs(times)`` give the target speed at control
+        times (scalar / array; the cycle's trace, or a held speed command);
+        ``grade_force_n`` the grade's force, fed forward once the vehicle moves. ``state`` is
+        updated for the next period. This is the whole control law: :meth:`drive` and the
+        ``cruise`` node both call it once per period.
+        """
+        p = self.params
+        dt = 1.0 / p.control_rate_hz
+        e = ref(t) - v
+        target_ahead = max(ref(t + p.launch_preview_s), ref(t + p.preview_s + dt))
+        if v < _STANDSTILL_M_PER_S and target_ahead < _MOVING_TARGET_M_PER_S:
+            # standstill: neutral, brake held, integrator reset
+            state.integral = 0.0
+            state.braking = True
+            if state.gear_cmd != 0:
+                state.since_shift_s = 0.0
+            state.gear_cmd = 0
+            state.since_shift_s += dt
+            return 0.0, p.hold_brake, 0
+        a_ff = (ref(t + p.preview_s + dt) - ref(t + p.preview_s)) / dt
+        a_cmd = a_ff + p.kp_per_s * e + p.ki_per_s2 * state.integral
+        gear_cmd = state.gear_cmd
+        g_model = engaged if engaged > 0 else gear_cmd
+        if not self.manual:
+            g_model = max(engaged, 1)
+        road = self.road_load(v) + grade_force_n * (1.0 if v > 0 else 0.0)
+        force = self.m_eq(g_model) * a_cmd + road
+        # the gear is chosen for what the trace asks (feedforward), not for transient
+        # errors; a sustained full throttle (the error does not close) kicks down
+        force_gear = self.m_eq(g_model) * a_ff + road
+        if state.wot_s >= _KICKDOWN_WOT_S:
+            force_gear = max(force_gear, force)
+        # gear for this period
+        shifting = self.manual and gear_cmd > 0 and engaged != gear_cmd and engaged == 0 \
+            and state.since_shift_s > 0.0
+        if self.manual and not shifting:
+            look = t + np.arange(0.0, p.upshift_look_ahead_s + 1e-9, 0.5)
+            v_look = refs(look)
+            a_look = float(np.max(np.diff(v_look))) / 0.5 if look.size > 1 else 0.0
+            force_ahead = self.m_eq(gear_cmd + 1 if gear_cmd < self.n_gears else gear_cmd) \
+                * a_look + self.road_load(float(v_look.max()))
+            new_gear = self.choose_gear(gear_cmd, v, force_gear, state.braking,
+                                        state.since_shift_s, force_ahead)
+            if new_gear != gear_cmd:
+                gear_cmd = new_gear
+                state.since_shift_s = 0.0
+        elif not self.manual:
+            gear_cmd = 1
+        state.gear_cmd = gear_cmd
+        in_gear = (engaged == gear_cmd and gear_cmd > 0) if self.manual else engaged > 0
+        g_now = engaged if not self.manual else gear_cmd
+        coast_w = self.coast_torque_w(g_now, v) if in_gear else 0.0
+        need_w = force * self.r
+        if state.braking and need_w > coast_w:
+            state.braking = False
+        elif not state.braking and need_w < coast_w - p.brake_band_n * self.r:
+            state.braking = True
+        throttle = brake = 0.0
+        if state.braking:
+            brake = min(max((coast_w - need_w) / self.brake_max_nm, 0.0), 1.0)
+        elif in_gear or (self.manual and gear_cmd > 0 and engaged == 0
+                         and self.ratios[gear_cmd - 1] * v / self.r < self.launch_rad_per_s):
+            n = self.ratios[g_now - 1]
+            w = self.engine_speed(g_now, v)
+            if need_w > 0:
+                te = need_w / (self.eta[g_now - 1] * n)          # (3.195-3.196)
+            else:
+                te = need_w * self.eta_rev / n                   # (3.197-3.199)
+            throttle = min(max(self.throttle_for(te, w), 0.0), 1.0)
+        # anti-windup: integrate only when the actuators can act on the error
+        saturated = (throttle >= 1.0 and e > 0) or (brake >= 1.0 and e < 0)
+        interrupted = self.manual and gear_cmd > 0 and not in_gear and not state.braking
+        if not saturated and not interrupted:
+            integral = state.integral + e * dt
+            lim = p.integral_limit_m_per_s2 / p.ki_per_s2 if p.ki_per_s2 > 0 else 0.0
+            state.integral = min(max(integral, -lim), lim)
+        state.wot_s = state.wot_s + dt if throttle >= 1.0 else 0.0
+        state.since_shift_s += dt
+        return throttle, brake, gear_cmd
+
     # -- the run ------------------------------------------------------------------------------
     def drive(self, cycle_time_s, cycle_speed_m_per_s, road_grade: float = 0.0) -> DriveResult:
         """Drive the speed cycle from the config's initial state; see the module docstring."""
@@ -311,6 +420,9 @@ class Driver:
         def ref(t):
             return float(np.interp(t + t0, tt, vt))     # pedal time 0 = first sample
 
+        def refs(times):
+            return np.interp(times + t0, tt, vt)
+
         times = np.arange(n_ctrl + 1) * dt
         thr = np.zeros(n_ctrl + 1)
         brk = np.zeros(n_ctrl + 1)
@@ -318,94 +430,18 @@ class Driver:
         speed = np.zeros(n_ctrl + 1)
         w_eng = np.zeros(n_ctrl + 1)
         g_eng = np.zeros(n_ctrl + 1, dtype=np.int64)
-        integral = 0.0
-        braking = False
-        gear_cmd = sim.state.gear if self.manual else 0   # initial.gear
-        since_shift = 0.0 if gear_cmd > 0 else 1e9         # kept for the dwell time
-        wot_s = 0.0
+        state = self.initial_state(sim.state.gear)
         mass_g = self.mass * self.config.environment.gravity
         grade_force = mass_g * math.sin(math.atan(road_grade))
         for k in range(n_ctrl + 1):
-            t = times[k]
             st = sim.state
-            v = st.speed
-            speed[k], w_eng[k], g_eng[k] = v, st.engine_speed, st.gear
+            speed[k], w_eng[k], g_eng[k] = st.speed, st.engine_speed, st.gear
             if k == n_ctrl:
                 break
-            v_now = ref(t)
-            e = v_now - v
-            target_ahead = max(ref(t + p.launch_preview_s), ref(t + p.preview_s + dt))
-            if v < _STANDSTILL_M_PER_S and target_ahead < _MOVING_TARGET_M_PER_S:
-                # standstill: neutral, brake held, integrator reset
-                integral = 0.0
-                braking = True
-                if gear_cmd != 0:
-                    since_shift = 0.0
-                gear_cmd = 0
-                thr[k], brk[k], gears[k] = 0.0, p.hold_brake, 0
-                sim.advance(per, 0.0, p.hold_brake, 0, road_grade)
-                since_shift += dt
-                continue
-            a_ff = (ref(t + p.preview_s + dt) - ref(t + p.preview_s)) / dt
-            a_cmd = a_ff + p.kp_per_s * e + p.ki_per_s2 * integral
-            engaged = st.gear
-            g_model = engaged if engaged > 0 else gear_cmd
-            if not self.manual:
-                g_model = max(engaged, 1)
-            road = self.road_load(v) + grade_force * (1.0 if v > 0 else 0.0)
-            force = self.m_eq(g_model) * a_cmd + road
-            # the gear is chosen for what the trace asks (feedforward), not for transient
-            # errors; a sustained full throttle (the error does not close) kicks down
-            force_gear = self.m_eq(g_model) * a_ff + road
-            if wot_s >= _KICKDOWN_WOT_S:
-                force_gear = max(force_gear, force)
-            # gear for this period
-            shifting = self.manual and gear_cmd > 0 and st.gear != gear_cmd and st.gear == 0 \
-                and since_shift > 0.0
-            if self.manual and not shifting:
-                look = t + np.arange(0.0, p.upshift_look_ahead_s + 1e-9, 0.5)
-                v_look = np.interp(look + t0, tt, vt)
-                a_look = float(np.max(np.diff(v_look))) / 0.5 if look.size > 1 else 0.0
-                force_ahead = self.m_eq(gear_cmd + 1 if gear_cmd < self.n_gears else gear_cmd) \
-                    * a_look + self.road_load(float(v_look.max()))
-                new_gear = self.choose_gear(gear_cmd, v, force_gear, braking, since_shift,
-                                            force_ahead)
-                if new_gear != gear_cmd:
-                    gear_cmd = new_gear
-                    since_shift = 0.0
-            elif not self.manual:
-                gear_cmd = 1
-            in_gear = (st.gear == gear_cmd and gear_cmd > 0) if self.manual else st.gear > 0
-            g_now = st.gear if not self.manual else gear_cmd
-            coast_w = self.coast_torque_w(g_now, v) if in_gear else 0.0
-            need_w = force * self.r
-            if braking and need_w > coast_w:
-                braking = False
-            elif not braking and need_w < coast_w - p.brake_band_n * self.r:
-                braking = True
-            throttle = brake = 0.0
-            if braking:
-                brake = min(max((coast_w - need_w) / self.brake_max_nm, 0.0), 1.0)
-            elif in_gear or (self.manual and gear_cmd > 0 and st.gear == 0
-                             and self.ratios[gear_cmd - 1] * v / self.r < self.launch_rad_per_s):
-                n = self.ratios[g_now - 1]
-                w = self.engine_speed(g_now, v)
-                if need_w > 0:
-                    te = need_w / (self.eta[g_now - 1] * n)          # (3.195-3.196)
-                else:
-                    te = need_w * self.eta_rev / n                   # (3.197-3.199)
-                throttle = min(max(self.throttle_for(te, w), 0.0), 1.0)
-            # anti-windup: integrate only when the actuators can act on the error
-            saturated = (throttle >= 1.0 and e > 0) or (brake >= 1.0 and e < 0)
-            interrupted = self.manual and gear_cmd > 0 and not in_gear and not braking
-            if not saturated and not interrupted:
-                integral += e * dt
-                lim = p.integral_limit_m_per_s2 / p.ki_per_s2 if p.ki_per_s2 > 0 else 0.0
-                integral = min(max(integral, -lim), lim)
-            wot_s = wot_s + dt if throttle >= 1.0 else 0.0
-            thr[k], brk[k], gears[k] = throttle, brake, gear_cmd
-            sim.advance(per, throttle, brake, gear_cmd, road_grade)
-            since_shift += dt
+            throttle, brake, gear = self.control(state, times[k], st.speed, st.gear, ref, refs,
+                                                 grade_force)
+            thr[k], brk[k], gears[k] = throttle, brake, gear
+            sim.advance(per, throttle, brake, gear, road_grade)
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(times.size, float(road_grade)))
