@@ -40,6 +40,7 @@ import numpy as np
 from hypothesis import HealthCheck, settings, strategies as st
 
 from vehicle_longdyn.physics import params as P
+from vehicle_longdyn.physics.actuators import DELAY_CAPACITY
 from vehicle_longdyn.physics.model import simulate
 from vehicle_longdyn.physics.records import MAX_ABS_GRADE, PedalCycle
 
@@ -188,6 +189,11 @@ def configs(draw):
     out['initial'] = draw(group(P.Initial, dict(gear=st.integers(0, n))))
     node_meta = _meta(P.Simulation, 'physics_rate_hz')
     out['physics_rate_hz'] = draw(bounded(node_meta))
+    # dead times within what the delay line holds at this rate (longer ones are refused)
+    longest = (DELAY_CAPACITY - 1) / out['physics_rate_hz']
+    for name, key in (('engine', 'torque_dead_time'), ('motor', 'torque_dead_time'),
+                      ('brakes', 'dead_time')):
+        out[name][key] = min(out[name][key], longest)
     return out
 
 

@@ -18,9 +18,14 @@ def pack(config, p, tab):
 @jit
 def axle_capacities(p, brake):
     """(front, rear) brake torque capacity at pedal 0..1, N m."""
-    total = brake * p[MAX_TORQUE]
-    front = total * p[FRONT_BIAS]
-    return front, total - front
+    return split(p, brake * p[MAX_TORQUE])
+
+
+@jit
+def split(p, total_nm):
+    """(front, rear) shares of a total brake torque capacity, N m (``front_bias``)."""
+    front = total_nm * p[FRONT_BIAS]
+    return front, total_nm - front
 
 
 @jit

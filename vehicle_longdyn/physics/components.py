@@ -13,9 +13,10 @@ from vehicle_longdyn.physics import driveline, sources  # noqa: I100
 from vehicle_longdyn.physics import brakes, gearbox  # noqa: I100
 from vehicle_longdyn.physics import electrical  # noqa: I100
 from vehicle_longdyn.physics import battery, fuel  # noqa: I100
+from vehicle_longdyn.physics import actuators  # noqa: I100
 
 COMPONENTS = (road_load, vehicle, tyres, sources, gearbox, driveline, brakes, electrical,
-              fuel, battery)
+              fuel, battery, actuators)
 
 
 def pack(config):

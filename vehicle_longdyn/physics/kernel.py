@@ -25,6 +25,8 @@ Scheme (docs/model.md)
 * An axle of n tyres gives ``n F(S, Fz / n)`` (the tyre coefficients describe one tyre).
 * Brakes are Coulomb: a wheel group that would cross zero speed under braking locks, and a
   locked group stays locked while the torque that holds it is within the brake capacity.
+* Actuators (:mod:`~vehicle_longdyn.physics.actuators`): the source and the friction brakes
+  act on their pedals after a dead time and with a first-order lag (off by default).
 * Standstill is explicit (Karnopp stick): at rest the vehicle stays exactly at rest while the
   external and drive forces are within what the brakes and static rolling resistance hold.
 * Energy: every power term is evaluated with the step's mid-point speeds, which makes the
@@ -33,6 +35,7 @@ Scheme (docs/model.md)
 
 import math
 
+from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import battery as BT
 from vehicle_longdyn.physics import brakes as BR
 from vehicle_longdyn.physics import driveline as DL
@@ -78,19 +81,28 @@ def system_energy(p, s):
 
 
 @jit
-def _drive(p, tab, s, throttle, brake, share_brake_nm):
-    """Wheel torque of the driven group, powertrain inertia seen there, source torque, n."""
+def _drive(p, tab, s, throttle, brake, share_brake_nm, dt):
+    """Wheel torque of the driven group, powertrain inertia seen there, source torque, n.
+
+    ``throttle`` and ``brake`` are the pedals as the source sees them (after its dead time);
+    the source torque follows its lag (:mod:`~vehicle_longdyn.physics.actuators`).
+    """
     gear = int(s[ST.GEAR])
     n = gear_ratio(p, tab, gear)
     jpt = p[GB.OUTPUT_INERTIA] * p[GB.FINAL_DRIVE] ** 2
     if gear < 1 or s[ST.CLUTCH] == ST.CLUTCH_OPEN:
+        if p[AC.SRC_TAU] > 0.0:           # the lag goes on while declutched
+            AC.lag_source(p, tab, s, source_torque(p, tab, throttle, 0.0, s[ST.WE], 0.0, 0.0),
+                          s[ST.WE], dt)
         return 0.0, jpt, 0.0, 0.0
     if s[ST.CLUTCH] == ST.CLUTCH_SLIP:
-        tc = max(source_torque(p, tab, throttle, 0.0, p[SC.LAUNCH], n, 0.0), 0.0)
+        tc = max(AC.lag_source(p, tab, s, source_torque(p, tab, throttle, 0.0, p[SC.LAUNCH], n,
+                                                        0.0), p[SC.LAUNCH], dt), 0.0)
         return DL.wheel_torque(p, tab, gear, n, tc, driven_speed(p, s)), jpt, tc, n
     wc = driven_speed(p, s)
     we = n * wc
-    te = source_torque(p, tab, throttle, brake, we, n, share_brake_nm)
+    te = AC.lag_source(p, tab, s, source_torque(p, tab, throttle, brake, we, n, share_brake_nm),
+                       we, dt)
     te = BT.limit_torque(p, tab, s, te, we, full_load_torque(p, tab, we))   # battery limits
     return DL.wheel_torque(p, tab, gear, n, te, wc), jpt + p[SC.INERTIA] * n * n, te, n
 
@@ -126,7 +138,8 @@ def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt)
     work = s[ST.E_SRC] - e_src0
     w_mean = 0.5 * (we0 + s[ST.WE])
-    FU.book(p, tab, s, min(max(throttle, 0.0), 1.0), w_mean, work, dt)
+    FU.book(p, tab, s, AC.source_throttle(p, s, min(max(throttle, 0.0), 1.0)), w_mean, work,
+            dt)
     BT.book(p, tab, s, s[ST.TE], w_mean, work, dt)
 
 
@@ -140,6 +153,8 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     cth = math.cos(theta)
     sth = math.sin(theta)
     s[ST.NSTEP] += 1.0
+    # the pedals as each actuator sees them, after its dead time
+    throttle, brake_src, brake = AC.delayed_pedals(p, s, throttle, brake, dt)
 
     gear_logic(p, tab, s, gear_cmd, throttle, dt)
 
@@ -147,10 +162,10 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     s[ST.FZF] = fz_f
     s[ST.FZR] = fz_r
 
-    bf, br = BR.axle_capacities(p, brake)
+    bf, br = BR.split(p, AC.brake_torque(p, s, brake, dt))
     b_driven, b_other = VH.split_brakes(p, bf, br)
-    tw, jpt, tsrc, n = _drive(p, tab, s, throttle, brake, b_driven)
-    if p[SC.BLENDS_BRAKE] > 0.5 and tsrc < 0.0 and brake > 0.0:
+    tw, jpt, tsrc, n = _drive(p, tab, s, throttle, brake_src, b_driven, dt)
+    if p[SC.BLENDS_BRAKE] > 0.5 and tsrc < 0.0 and brake_src > 0.0:
         # regeneration replaces friction braking on the driven wheels
         b_driven = max(b_driven + tw, 0.0)
     s[ST.TE] = tsrc

@@ -57,6 +57,12 @@ class Layout:
         indices = tuple(range(start, start + len(names)))
         return indices[0] if len(indices) == 1 else indices
 
+    def allocate_block(self, owner: str, name: str, length: int) -> int:
+        """Reserve ``length`` consecutive slots ``owner.name[i]``; return the first index."""
+        start = len(self._names)
+        self.allocate(owner, *(f'{name}[{i}]' for i in range(length)))
+        return start
+
     @property
     def size(self) -> int:
         return len(self._names)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vehicle_longdyn.physics import battery, components, electrical, fuel, gearbox
+from vehicle_longdyn.physics import actuators, battery, components, electrical, fuel, gearbox
 from vehicle_longdyn.physics import kernel as K, road_load, sources, tyres
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import vehicle as VH
@@ -121,6 +121,7 @@ class Simulator:
 
     def __init__(self, config: VehicleConfig, physics_rate_hz: float = 1000.0):
         physics_rate_hz = check_physics_rate(physics_rate_hz)
+        actuators.check_rate(config, physics_rate_hz)
         self.config = config
         self.dt = 1.0 / physics_rate_hz
         self._p, self._tab = pack(config)
@@ -134,6 +135,7 @@ class Simulator:
 
     def update_runtime(self, config: VehicleConfig) -> None:
         """Take new run-time values (environment, road friction) without resetting."""
+        actuators.check_rate(config, 1.0 / self.dt)
         self.config = config
         self._p, self._tab = pack(config)
 
@@ -205,6 +207,7 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
         raise ValueError(f'output_rate_hz = {output_rate_hz!r} is invalid: allowed {problem}')
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 0.0):
         raise ValueError(f'duration_s = {duration_s!r} is invalid: allowed >= 0 s')
+    actuators.check_rate(config, physics_rate_hz)
     ratio = physics_rate_hz / output_rate_hz
     cycle.check_gears(config.n_gears, config.gearbox.mode)
     dt = 1.0 / physics_rate_hz

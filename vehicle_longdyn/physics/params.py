@@ -224,6 +224,10 @@ class Engine(ParameterGroup):
                               desc='closed-throttle motoring torque, constant part')
     friction_k1: float = spec(0.03, 0.0, 100.0, unit='N·m·s/rad',
                               desc='closed-throttle motoring torque, per rad/s')
+    torque_dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
+                                   desc='dead time from throttle to engine torque (0 = none)')
+    torque_time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
+                                       desc='first-order lag of the engine torque (0 = none)')
     fuel_model: str = spec('none', choices=('none', 'bsfc_map', 'willans'),
                            desc='fuel consumption model (none = fuel not computed)')
     fuel_type: str = spec('petrol', choices=('petrol', 'diesel'),
@@ -309,6 +313,10 @@ class Motor(ParameterGroup):
                             desc='constant-power limit above base speed')
     max_rpm: float = spec(12000.0, 100.0, 50000.0, unit='rpm', desc='maximum motor speed')
     inertia: float = spec(0.05, 0.0, 100.0, unit='kg·m^2', desc='rotor inertia')
+    torque_dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
+                                   desc='dead time from the pedals to motor torque (0 = none)')
+    torque_time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
+                                       desc='first-order lag of the motor torque (0 = none)')
     regen: bool = spec(True, desc='regenerative braking with the brake pedal')
     regen_blending: str = spec('pedal', choices=('pedal', 'series'),
                                desc='regenerative torque: pedal = the brake pedal share of the '
@@ -442,6 +450,13 @@ class Brakes(ParameterGroup):
     max_torque: float = spec(6000.0, 0.0, 1e6, unit='N·m',
                              desc='total brake torque of all wheels at full pedal')
     front_bias: float = spec(0.65, 0.0, 1.0, desc='front share of the brake torque')
+    dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
+                            desc='dead time from brake pedal to brake torque (0 = none)')
+    time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
+                                desc='first-order lag of the brake torque (0 = none)')
+    torque_rate_limit: float = spec(0.0, 0.0, 1e7, unit='N·m/s',
+                                    desc='largest rate of change of the total brake torque '
+                                         '(0 = no limit)')
 
 
 @dataclass(frozen=True)
