@@ -21,7 +21,8 @@ physics step, and :func:`check_run` asserts:
   only dissipate);
 * the tyre force within the grip: slip tyres ``|F_x| <= sum over axles n max D(F_z)`` for any
   tyre load up to the whole weight (MF ``D = (a1 Fz^2 + a2 Fz) mu``, brush ``mu_brush Fz mu``),
-  with the margin the linearised step allows (``FORCE_MARGIN``);
+  with the margin the linearised step allows (``FORCE_MARGIN``); at rest and held, plus the
+  static rolling resistance ``f0 m g`` that holds the car with the tyres (the stick band);
 * the energy balance ``stored - stored_0 = source - losses`` closed to ``ENERGY_TOL``.
 
 Run as a script for the soak: ``python test/kernel_fuzz.py [--configs N] [--steps N]``.
@@ -80,13 +81,16 @@ def _meta(cls, name):
     return next(f.metadata for f in fields(cls) if f.name == name)
 
 
-def increasing(meta, n):
-    """``n`` strictly increasing values in the field's range (bounds included)."""
+def increasing(meta, n, min_step=0.0):
+    """``n`` strictly increasing values in the field's range (bounds included), at least
+    ``min_step`` apart (a value closer to the one before moves up to exactly that)."""
     lo_v, hi_v = edges(meta)
 
     def make(xs):
         xs = sorted(set(xs))
-        return tuple(xs) if len(xs) == n else None
+        for i in range(1, len(xs)):
+            xs[i] = max(xs[i], xs[i - 1] + min_step)
+        return tuple(xs) if len(xs) == n and xs[-1] <= hi_v else None
     return st.lists(bounded(meta), min_size=n, max_size=n).map(make).filter(
         lambda x: x is not None)
 
@@ -134,7 +138,8 @@ def configs(draw):
     wot = {}
     if draw(st.booleans()):
         n_pts = draw(st.integers(2, 6))
-        wot['wot_speeds_rpm'] = draw(increasing(_meta(P.Engine, 'wot_speeds_rpm'), n_pts))
+        wot['wot_speeds_rpm'] = draw(increasing(_meta(P.Engine, 'wot_speeds_rpm'), n_pts,
+                                                P.WOT_MIN_STEP_RPM))
         wot['wot_torques'] = tuple(draw(st.lists(bounded(_meta(P.Engine, 'wot_torques')),
                                                  min_size=n_pts, max_size=n_pts)))
     else:
@@ -296,11 +301,29 @@ def force_bound(c):
     return FORCE_MARGIN * total
 
 
-def energy_residual(e):
+def stored_energy_level_j(c, res):
+    """The largest kinetic + rotational energy the run held, J (an upper bound).
+
+    The balance is a difference of stored energies, so it cannot close better than the
+    round-off of the largest of them: a wheel of 158 kg m^2 at 3000 rad/s holds 7e8 J, and
+    2,000 steps of its speed at double precision move that by ~1e-4 J.
+    """
+    j_wheels = c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
+    src = c.engine.inertia if c.powertrain_type == 'ice' else c.motor.inertia
+    w2 = np.maximum(res.front_wheel_speed ** 2, res.rear_wheel_speed ** 2)
+    level = 0.5 * c.vehicle.mass * res.speed ** 2 + 0.5 * j_wheels * w2 \
+        + 0.5 * c.gearbox.output_inertia * c.gearbox.final_drive ** 2 * w2 \
+        + 0.5 * src * res.engine_speed ** 2
+    return float(level.max())
+
+
+def energy_residual(e, level_j=0.0):
+    """Relative residual of ``stored - stored_0 = source - losses``: over the sum of the
+    terms, or the largest stored energy (:func:`stored_energy_level_j`) if that is larger."""
     losses = sum(e[k] for k in ('driveline', 'clutch', 'tyre', 'brake', 'rolling', 'aero',
                                 'stop'))
-    scale = sum(abs(v) for v in e.values())
-    return abs(e['stored'] - (e['source'] - losses)) / max(scale, 1.0)
+    scale = max(sum(abs(v) for v in e.values()), level_j, 1.0)
+    return abs(e['stored'] - (e['source'] - losses)) / scale
 
 
 class FuzzFailure(AssertionError):
@@ -329,12 +352,17 @@ def check_run(c, cycle, rate_hz):
                           f'at t = {res.time[i]:g} s')
     fmax = force_bound(c)
     if fmax is not None:
+        # at rest and held, the force that holds the car is the tyres' and the static
+        # rolling resistance's (the Karnopp band, at most f0 m g): both count there
+        held = (res.speed == 0.0) & (res.front_wheel_speed == 0.0) & \
+            (res.rear_wheel_speed == 0.0)
+        fmax = fmax + held * (c.rolling_resistance.f0 * c.vehicle.mass * c.environment.gravity)
         over = np.flatnonzero(np.abs(res.tractive_force) > fmax * (1.0 + 1e-9) + 1e-6)
         if over.size:
             i = over[0]
             raise FuzzFailure(f'tyre force {res.tractive_force[i]:.6g} N above the grip '
-                              f'bound {fmax:.6g} N at t = {res.time[i]:g} s')
-    resid = energy_residual(res.energy)
+                              f'bound {fmax[i]:.6g} N at t = {res.time[i]:g} s')
+    resid = energy_residual(res.energy, stored_energy_level_j(c, res))
     if not resid <= ENERGY_TOL:
         raise FuzzFailure(f'energy balance residual {resid:.3g} > {ENERGY_TOL:g}')
     return len(res.time) - 1

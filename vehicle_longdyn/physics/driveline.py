@@ -7,9 +7,11 @@ term is the efficiency, ``k_T = 1 - eta``: forward flow (the source drives the w
 ``eta n T_c`` with ``eta = eta_g eta_f eta_other`` of the engaged gear (3.195-3.196), reverse
 flow (the wheels drive the source) ``n T_c / eta'`` (3.197-3.199). The drag and viscous terms
 oppose the rotation in both flows; reflected to the wheels (``VehicleConfig.driveline_drag``)
-they take ``D sgn(w) + K w`` off the wheel torque. With ``T_0 = k_w = 0`` (the defaults) this
-is exactly the constant-efficiency model. The loss ``(n T_c - T_w) w_wheels`` is booked as
-driveline loss by the kernel.
+they take ``D sgn(w) + K w`` off the wheel torque; the kernel integrates ``D`` as dry friction
+(with the brakes: a wheel it would reverse within a step stops) and ``K w`` implicitly (a
+stiff viscous drag on a light wheel group stays stable). With ``T_0 = k_w = 0`` (the
+defaults) this is exactly the constant-efficiency model. The loss ``(n T_c - T_w) w_wheels``
+is booked as driveline loss by the kernel.
 """
 
 from vehicle_longdyn.physics.layout import jit, PARAMS
@@ -32,6 +34,15 @@ def pack(config, p, tab):
 def gear_efficiency(p, tab, gear):
     """Forward-flow overall efficiency of a forward gear (3.196)."""
     return tab[int(p[EFFICIENCY_OFFSET]) + gear - 1]
+
+
+@jit
+def drag_terms(p, tab, gear):
+    """``(D, K)``: the speed-independent loss torque and the viscous coefficient of ``gear``
+    reflected to the driven wheels (N m, N m s/rad). The kernel applies ``D`` as dry
+    friction (it stops a wheel, never reverses it) and ``K`` implicitly."""
+    k = int(p[DRAG_OFFSET]) + 2 * (gear - 1)
+    return tab[k], tab[k + 1]
 
 
 @jit

@@ -29,6 +29,13 @@ Scheme (docs/model.md)
   act on their pedals after a dead time and with a first-order lag (off by default).
 * Standstill is explicit (Karnopp stick): at rest the vehicle stays exactly at rest while the
   external and drive forces are within what the brakes and static rolling resistance hold.
+* Dry friction stops, never reverses: the brakes, the driveline's speed-independent drag and
+  a source torque that brakes a forward-turning wheel (engine braking, regeneration) act
+  together as one Coulomb torque on the driven group; the driveline's viscous drag is
+  implicit (:mod:`~vehicle_longdyn.physics.rigid_step`). No dissipative torque can add energy
+  however light the wheels or large the torque.
+* A tyre force the linearisation would carry past the tyre's peak is held at the peak for
+  the step: no tyre pushes harder than its grip.
 * Energy: every power term is evaluated with the step's mid-point speeds, which makes the
   discrete energy balance close to round-off; the terms accumulate in ``E_*``/``L_*``.
 """
@@ -47,6 +54,8 @@ from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed, finish_engine, gear_logic, gear_ratio
 from vehicle_longdyn.physics.layout import guard_cache, jit, JIT_ENABLED  # noqa: F401
+from vehicle_longdyn.physics.rigid_step import (book_road_and_source, dry_and_viscous,
+                                                dry_share, engaged_drag, rigid_step)
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import full_load_torque, LIMITER_START  # noqa: F401
 from vehicle_longdyn.physics.sources import source_torque
@@ -187,8 +196,8 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     f_res = f_rr + f_aero + f_grade                              # (3.37)
 
     if p[TC.MODEL] == TY.RIGID_ID:
-        _rigid_step(p, tab, s, dt, tw, jpt, ja + jo, b_driven + b_other, f_res, f_rr, f_aero,
-                    f_grade, tsrc, n)
+        rigid_step(p, tab, s, dt, tw, jpt, ja + jo, b_driven + b_other, f_res, f_rr, f_aero,
+                   f_grade, tsrc, n)
     else:
         _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
                    f_aero, f_grade, tsrc, n)
@@ -231,85 +240,6 @@ def _set_holding(s, fx, fz_f, fz_r):
     s[ST.SLIPF] = 0.0
     s[ST.SLIPR] = 0.0
     s[ST.ACCEL] = 0.0
-
-
-@jit
-def _book_road_and_source(p, s, dt, v_mid, w_mid, f_rr, f_aero, f_grade, tw, tsrc, n):
-    """Energy over the step with mid-point speeds: road losses, potential energy, the work
-    of the torque source with the driveline and clutch losses; and the engine angle.
-
-    ``w_mid`` is the driven wheels' mid-point speed, ``tw`` their drive torque.
-    """
-    s[ST.L_RR] += f_rr * v_mid * dt
-    s[ST.L_AERO] += f_aero * v_mid * dt
-    s[ST.E_POT] += f_grade * v_mid * dt
-    if n <= 0.0:
-        return
-    s[ST.L_DL] += (tsrc * n - tw) * w_mid * dt
-    if s[ST.CLUTCH] == ST.CLUTCH_SLIP:
-        s[ST.E_SRC] += tsrc * p[SC.LAUNCH] * dt
-        s[ST.L_CL] += tsrc * (p[SC.LAUNCH] - n * w_mid) * dt
-        s[ST.ANG_E] += p[SC.LAUNCH] * dt
-    else:
-        s[ST.E_SRC] += tsrc * n * w_mid * dt
-        if s[ST.CLUTCH] == ST.CLUTCH_LOCKED:
-            s[ST.ANG_E] += n * w_mid * dt
-
-
-@jit
-def _rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
-                n):
-    """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132)."""
-    m = p[VH.MASS]
-    r = p[VH.RADIUS]
-    v = s[ST.V]
-    m_eq = m + (j_axles + jpt) / (r * r)
-    f_drive = tw / r
-    f_brake_cap = b_total / r
-    if v > 0.0:
-        f_brake = f_brake_cap
-    elif v < 0.0:
-        f_brake = -f_brake_cap
-    else:
-        # at rest but not held: the brake opposes the net push up to its capacity
-        push = f_drive - f_res
-        f_brake = min(f_brake_cap, abs(push)) * (1.0 if push > 0.0 else -1.0)
-    dv = dt * (f_drive - f_brake - f_res) / m_eq
-    v_lim = p[SC.MAX_SPEED] * r / n if n > 0.0 else 0.0
-    if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and v + dv > v_lim:
-        # implicit rev limiter: no more drive than ends the step at the speed limit, and
-        # never less than the fuel cut (closed-throttle torque)
-        gear = int(s[ST.GEAR])
-        t_cut = source_torque(p, tab, 0.0, 0.0, n * v / r, n, 0.0)
-        f_cut = DL.wheel_torque(p, tab, gear, n, t_cut, v / r) / r
-        if f_cut < f_drive:
-            f_drive = max(f_cut, m_eq * (v_lim - v) / dt + f_brake + f_res)
-            tw = f_drive * r
-            tsrc = t_cut if f_drive == f_cut else DL.source_torque_for(p, tab, gear, n, tw,
-                                                                       v / r)
-            s[ST.TE] = tsrc
-            dv = dt * (f_drive - f_brake - f_res) / m_eq
-    if v != 0.0 and (v + dv) * v < 0.0 and f_brake != 0.0 and \
-            abs(f_drive - f_res) <= f_brake_cap:
-        dv = -v                     # the brake stops the car exactly
-        f_brake = f_drive - f_res + m_eq * v / dt
-    v1 = v + dv
-    v_mid = 0.5 * (v + v1)
-    w_mid = v_mid / r
-    s[ST.V] = v1
-    s[ST.X] += v_mid * dt
-    s[ST.WF] = v1 / r
-    s[ST.WR] = v1 / r
-    s[ST.ANG_F] += w_mid * dt
-    s[ST.ANG_R] += w_mid * dt
-    s[ST.ACCEL] = dv / dt
-    fx = m * dv / dt + f_res                  # ground force on the body
-    s[ST.FXF] = fx
-    s[ST.FXR] = 0.0
-    s[ST.SLIPF] = 0.0
-    s[ST.SLIPR] = 0.0
-    s[ST.L_BR] += f_brake * v_mid * dt
-    _book_road_and_source(p, s, dt, v_mid, w_mid, f_rr, f_aero, f_grade, tw, tsrc, n)
 
 
 @jit
@@ -413,9 +343,50 @@ def _slip_solve(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv, g
 
 
 @jit
+def _groups(d, f0f, kwf, kvf, f0r, kwr, kvr):
+    """Tyre terms of group 0 (driven) and group 1 (the other axle, none with all-wheel
+    drive) from the front and rear axles' linearised forces."""
+    if d < 0.5:
+        return f0f, kwf, kvf, f0r, kwr, kvr
+    if d < 1.5:
+        return f0r, kwr, kvr, f0f, kwf, kvf
+    return f0f + f0r, kwf + kwr, kvf + kvr, 0.0, 0.0, 0.0
+
+
+@jit
+def _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1):
+    """Front and rear tyre forces applied over the step by the linearised model."""
+    if d < 0.5:
+        return f0f + kwf * dw0 + kvf * dv, f0r + kwr * dw1 + kvr * dv
+    if d < 1.5:
+        return f0f + kwf * dw1 + kvf * dv, f0r + kwr * dw0 + kvr * dv
+    return f0f + kwf * dw0 + kvf * dv, f0r + kwr * dw0 + kvr * dv
+
+
+@jit
+def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw,
+                  g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o):
+    """:func:`_slip_solve` for a drive torque ``tw`` in the driveline's form (drag included):
+    the viscous drag implicit (inertia ``K dt``), the dry drag and an absorbing source torque
+    as dry friction with the brakes
+    (:func:`~vehicle_longdyn.physics.rigid_step.dry_and_viscous`). Returns the solution and
+    ``(t_in, c_dry, c_src)``."""
+    t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
+    dv, dw0, dw1, tb0, tb1 = _slip_solve(m, r, dt, t_in, f_res, awd, w0, w1, j0 + drag_k * dt,
+                                         j1, g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv,
+                                         b_d + c_dry + c_src, b_o)
+    return dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src
+
+
+@jit
 def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
                f_grade, tsrc, n):
-    """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler."""
+    """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.
+
+    A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
+    tyre on a light wheel) is held at the peak for the step (re-solved with that axle's force
+    constant): no tyre pushes harder than its grip.
+    """
     m = p[VH.MASS]
     r = p[VH.RADIUS]
     d = p[VH.DRIVEN]
@@ -430,22 +401,33 @@ def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr
         w0, w1 = s[ST.WF], s[ST.WF]
     j0 = max(ja + jpt, J_MIN)
     j1 = max(jo, J_MIN)
+    drag_d, drag_k = engaged_drag(p, tab, s, n)
     f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(p, s, ST.STF, s[ST.WF], v, fz_f,
                                                    p[VH.TYRES_FRONT], dt)
     f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(p, s, ST.STR, s[ST.WR], v, fz_r,
                                                     p[VH.TYRES_REAR], dt)
-    # tyre terms per group
-    if d < 0.5:
-        g0_f0, g0_kw, g0_kv = f0f, kwf, kvf
-        g1_f0, g1_kw, g1_kv = f0r, kwr, kvr
-    elif d < 1.5:
-        g0_f0, g0_kw, g0_kv = f0r, kwr, kvr
-        g1_f0, g1_kw, g1_kv = f0f, kwf, kvf
-    else:
-        g0_f0, g0_kw, g0_kv = f0f + f0r, kwf + kwr, kvf + kvr
-        g1_f0, g1_kw, g1_kv = 0.0, 0.0, 0.0
-    dv, dw0, dw1, tb0, tb1 = _slip_solve(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0,
-                                         g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+    peak_f = TY.axle_peak(p, fz_f, p[VH.TYRES_FRONT])
+    peak_r = TY.axle_peak(p, fz_r, p[VH.TYRES_REAR])
+    for _ in range(3):
+        g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
+        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
+            m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
+            g1_f0, g1_kw, g1_kv, b_d, b_o)
+        fxf, fxr = _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1)
+        over = False
+        if abs(fxf) > peak_f and (kwf != 0.0 or kvf != 0.0):
+            f0f, kwf, kvf = math.copysign(peak_f, fxf), 0.0, 0.0
+            over = True
+        if abs(fxr) > peak_r and (kwr != 0.0 or kvr != 0.0):
+            f0r, kwr, kvr = math.copysign(peak_r, fxr), 0.0, 0.0
+            over = True
+        if not over:
+            break
+    g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
+    if over:
+        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
+            m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
+            g1_f0, g1_kw, g1_kv, b_d, b_o)
     w_lim = p[SC.MAX_SPEED]
     if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and n * (w0 + dw0) > w_lim:
         # implicit rev limiter: the fuel cut (closed-throttle torque) or, if that already
@@ -454,20 +436,30 @@ def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr
         t_cut = source_torque(p, tab, 0.0, 0.0, n * w0, n, 0.0)
         tw_cut = DL.wheel_torque(p, tab, gear, n, t_cut, w0)
         if tw_cut < tw:
-            c = _slip_solve(m, r, dt, tw_cut, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
-                            g1_f0, g1_kw, g1_kv, b_d, b_o)
+            c = _solve_driven(m, r, dt, tw_cut, drag_d, drag_k, f_res, awd, w0, w1, j0, j1,
+                              g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
             we_cut = n * (w0 + c[1])
             if we_cut >= w_lim:
                 tw, tsrc = tw_cut, t_cut
-                dv, dw0, dw1, tb0, tb1 = c
+                dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = c
             else:
                 lam = (w_lim - we_cut) / (n * (w0 + dw0) - we_cut)
                 tw = tw_cut + lam * (tw - tw_cut)
                 tsrc = DL.source_torque_for(p, tab, gear, n, tw, w0)
-                dv, dw0, dw1, tb0, tb1 = _slip_solve(m, r, dt, tw, f_res, awd, w0, w1, j0, j1,
-                                                     g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv,
-                                                     b_d, b_o)
-            s[ST.TE] = tsrc
+                dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
+                    m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw,
+                    g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+    # the dry friction applied on the driven group, shared by capacity (brakes, driveline
+    # drag, an absorbing source) and the drive torque the wheels actually received
+    tb0_brake = tb0
+    if c_dry + c_src > 0.0 or drag_k > 0.0:
+        share = dry_share(tb0, b_d + c_dry + c_src)
+        if c_dry + c_src > 0.0:
+            tb0_brake = share * b_d
+        tw = t_in - drag_k * dw0 - (c_dry + c_src) * share
+        if c_src > 0.0:
+            tsrc = tsrc * share
+    s[ST.TE] = tsrc
     v1 = v + dv
     w0n = w0 + dw0
     w1n = w1 + dw1
@@ -505,9 +497,9 @@ def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr
     s[ST.SLIPF] = s[ST.STF]
     s[ST.SLIPR] = s[ST.STR]
     # energy over the step, mid-point powers
-    s[ST.L_BR] += (tb0 * w0m + tb1 * w1m) * dt
+    s[ST.L_BR] += (tb0_brake * w0m + tb1 * w1m) * dt
     s[ST.L_TY] += (fxf * (r * wfm - v_mid) + fxr * (r * wrm - v_mid)) * dt
-    _book_road_and_source(p, s, dt, v_mid, w0m, f_rr, f_aero, f_grade, tw, tsrc, n)
+    book_road_and_source(p, s, dt, v_mid, w0m, f_rr, f_aero, f_grade, tw, tsrc, n)
 
 
 @jit

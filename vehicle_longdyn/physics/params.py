@@ -20,6 +20,7 @@ from vehicle_longdyn.physics.errors import fail as _fail, ParameterError  # noqa
 from vehicle_longdyn.physics.rates import MAX_PHYSICS_RATE_HZ, MIN_PHYSICS_RATE_HZ
 
 GAS_CONSTANT_AIR_J_PER_KG_K = 287.05  # (3.30)
+WOT_MIN_STEP_RPM = 1.0                # smallest spacing of the full-load table's speeds
 
 
 def spec(default, lo=None, hi=None, *, unit='', desc='', lo_open=False, hi_open=False,
@@ -197,7 +198,8 @@ class Engine(ParameterGroup):
                                               desc='WOT torque polynomial in rpm, highest '
                                                    'power first (numpy.polyval)')
     wot_speeds_rpm: Tuple[float, ...] = spec((), 0.0, 30000.0, unit='rpm', length='table',
-                                             desc='WOT table speeds (strictly increasing)')
+                                             desc='WOT table speeds (strictly increasing, '
+                                                  '>= 1 rpm apart)')
     wot_torques: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='table',
                                           desc='WOT table torques (PCHIP interpolated)')
     idle_rpm: float = spec(800.0, 0.0, 5000.0, unit='rpm', desc='idle speed')
@@ -240,7 +242,7 @@ class Engine(ParameterGroup):
     bsfc_g_per_kwh: Tuple[float, ...] = spec((), 0.0, 1e5, unit='g/kWh', length='bsfc',
                                              desc='BSFC map, row-major [speed][torque]; fuel '
                                                   'flow interpolated bilinearly')
-    fuel_willans_efficiency: float = spec(0.38, 0.0, 1.0, lo_open=True,
+    fuel_willans_efficiency: float = spec(0.38, 0.01, 1.0,
                                           desc='Willans line: indicated efficiency e')
     fuel_willans_friction_nm: float = spec(0.0, 0.0, 1e4, unit='N·m',
                                            desc='Willans line: friction torque T_f')
@@ -267,8 +269,11 @@ class Engine(ParameterGroup):
             if len(spd) != len(trq) or len(spd) < 2:
                 _fail('engine.wot_torques', list(trq),
                       f'a list as long as engine.wot_speeds_rpm ({len(spd)}), at least 2')
-            if any(b <= a for a, b in zip(spd, spd[1:])):
-                _fail('engine.wot_speeds_rpm', list(spd), 'strictly increasing speeds')
+            if any(b - a < WOT_MIN_STEP_RPM for a, b in zip(spd, spd[1:])):
+                # closer breakpoints make the PCHIP slopes overflow (a torque step of 1e5 N m
+                # over 1e-281 rpm): no measured curve is that fine
+                _fail('engine.wot_speeds_rpm', list(spd),
+                      f'strictly increasing speeds at least {WOT_MIN_STEP_RPM:g} rpm apart')
         if self.max_rpm <= self.idle_rpm:
             _fail('engine.max_rpm', self.max_rpm, f'> engine.idle_rpm ({self.idle_rpm:g}) rpm')
         if not self.idle_rpm <= self.launch_rpm < self.max_rpm:
@@ -485,9 +490,9 @@ class Electrical(ParameterGroup):
     aux_power_w: float = spec(0.0, 0.0, 1e5, unit='W',
                               desc='auxiliary electrical load (HVAC, accessories): on the '
                                    'battery, or on the engine through the alternator')
-    alternator_efficiency: float = spec(0.6, 0.0, 1.0, lo_open=True,
+    alternator_efficiency: float = spec(0.6, 0.01, 1.0,
                                         desc='engine shaft to electrical power (ice)')
-    charger_efficiency: float = spec(0.9, 0.0, 1.0, lo_open=True,
+    charger_efficiency: float = spec(0.9, 0.01, 1.0,
                                      desc='socket to battery terminals (Wh/km at the plug)')
 
 

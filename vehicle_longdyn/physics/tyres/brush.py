@@ -31,12 +31,14 @@ def pack(config, p, tab):
 @jit
 def force_sigma(mu, c, sigma, fz):
     """Force and slope dF/dsigma of one tyre at theoretical slip ``sigma``, N."""
-    theta = c / (3.0 * mu)                   # C_x / (3 mu Fz) with C_x = c Fz
     a = abs(sigma)
-    if a * theta >= 1.0:
+    if c * a >= 3.0 * mu:
+        # full sliding from sigma_sl = 3 mu / c on (compared without dividing by mu, which
+        # may be as small as the friction range allows)
         return (mu * fz if sigma > 0.0 else -mu * fz), 0.0
-    q = 1.0 - theta * a
-    force = c * fz * sigma * (1.0 - theta * a + theta * theta * a * a / 3.0)
+    ta = c * a / (3.0 * mu)                  # theta |sigma| < 1, theta = C_x / (3 mu Fz)
+    q = 1.0 - ta
+    force = c * fz * sigma * (1.0 - ta + ta * ta / 3.0)
     return force, c * fz * q * q
 
 

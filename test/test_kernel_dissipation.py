@@ -1,0 +1,167 @@
+"""Dissipative torques and tyre forces that the kernel fuzz (issue 14 item 4) broke, against
+hand calculations written out here.
+
+* Dry friction stops, never reverses: the driveline's speed-independent drag ``D`` at the
+  wheels decelerates a coasting car by ``D / (r m_eq)`` until it stops, and a drag that would
+  stop it within one step stops it exactly (the explicit step reversed a 1 kg car from
+  10 m/s to -23 m/s: energy from nowhere).
+* The viscous drag ``K w`` is implicit: coasting, ``v_{k+1} = v_k / (1 + dt K / (r^2 m))``
+  (the explicit step's factor ``1 - dt K / (r^2 m)`` goes negative at 100 Hz here), and it
+  converges to ``v0 exp(-K t / (r^2 m))``.
+* Engine braking is dry friction too: a light car in gear with a huge closed-throttle torque
+  stops and never rolls backwards.
+* A tyre never pushes harder than its peak ``n D(Fz / n)``, whatever the torque step.
+* The brush tyre at the smallest friction the ranges allow gives finite forces.
+"""
+
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from vehicle_longdyn.io.config import config_from_flat, ConfigError, load_config
+from vehicle_longdyn.physics.model import constant_inputs, simulate
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# an EV with no road load, no rotating inertia, no regeneration: only the driveline drags
+BARE_EV = {'vehicle.mass': 1.0, 'rolling_resistance.f0': 0.0, 'rolling_resistance.f1': 0.0,
+           'vehicle.drag_coefficient': 0.0, 'wheels.front_axle_inertia': 0.0,
+           'wheels.rear_axle_inertia': 0.0, 'gearbox.output_inertia': 0.0,
+           'motor.inertia': 0.0, 'motor.regen': False, 'tyre.model': 'rigid',
+           'initial.speed': 10.0, 'initial.gear': 1}
+
+
+def cfg(name, **flat):
+    return config_from_flat(flat, load_config(str(ROOT / 'config' / f'{name}.yaml')))
+
+
+def coast(c, rate, seconds=0.5):
+    return simulate(c, constant_inputs(seconds, throttle=0.0, gear=1), physics_rate_hz=rate,
+                    output_rate_hz=rate)
+
+
+def energy_residual(e):
+    losses = sum(e[k] for k in ('driveline', 'clutch', 'tyre', 'brake', 'rolling', 'aero',
+                                'stop'))
+    return abs(e['stored'] - (e['source'] - losses))
+
+
+@pytest.mark.parametrize('rate', (100.0, 1000.0))
+@pytest.mark.parametrize('drag_nm', (0.5, 1000.0))
+def test_dry_driveline_drag_decelerates_uniformly_and_stops_without_reversing(rate, drag_nm):
+    c = cfg('ev', **BARE_EV, **{'driveline.other_drag_torque': drag_nm})
+    r, m, v0 = c.vehicle.wheel_radius, c.vehicle.mass, 10.0
+    decel = drag_nm / (r * m)                    # D / (r m_eq), m_eq = m (no inertia)
+    res = coast(c, rate)
+    assert np.all(res.speed >= 0.0) and np.all(np.diff(res.speed) <= 0.0)
+    t_stop = v0 / decel
+    moving = res.time < t_stop - 1.5 / rate
+    np.testing.assert_allclose(res.speed[moving], v0 - decel * res.time[moving], rtol=1e-9,
+                               atol=1e-9)
+    assert np.all(res.speed[res.time >= t_stop + 1.0 / rate] == 0.0)
+    # what the drag dissipated is the kinetic energy lost, booked as driveline loss
+    lost = 0.5 * m * (v0 ** 2 - res.speed[-1] ** 2)
+    assert res.energy['driveline'] + res.energy['stop'] == pytest.approx(lost, rel=1e-9)
+    assert energy_residual(res.energy) < 1e-9 * 0.5 * m * v0 ** 2
+
+
+@pytest.mark.parametrize('rate', (100.0, 1000.0))
+def test_viscous_driveline_drag_is_implicit(rate):
+    k = 10.0                                      # N m s/rad at the wheels
+    c = cfg('ev', **BARE_EV, **{'driveline.other_viscous_coefficient': k})
+    r, m, v0, dt = c.vehicle.wheel_radius, c.vehicle.mass, 10.0, 1.0 / rate
+    res = coast(c, rate, seconds=0.05)
+    factor = 1.0 / (1.0 + dt * k / (r * r * m))  # implicit Euler of m v' = -K v / r^2
+    expected = v0 * factor ** np.arange(len(res.time))
+    np.testing.assert_allclose(res.speed, expected, rtol=1e-9)
+    assert np.all(res.speed > 0.0)
+    assert energy_residual(res.energy) < 1e-9 * 0.5 * m * v0 ** 2
+
+
+def test_viscous_drag_converges_to_the_exponential():
+    k = 10.0
+    c = cfg('ev', **BARE_EV, **{'driveline.other_viscous_coefficient': k})
+    r, m = c.vehicle.wheel_radius, c.vehicle.mass
+    res = coast(c, 100000.0, seconds=0.02)
+    exact = 10.0 * np.exp(-k * res.time / (r * r * m))
+    assert np.max(np.abs(res.speed - exact)) < 2e-3 * 10.0
+
+
+@pytest.mark.parametrize('tyre', ('rigid', 'magic_formula'))
+@pytest.mark.parametrize('rate', (100.0, 1000.0))
+def test_engine_braking_on_a_light_car_stops_it_and_never_rolls_it_back(tyre, rate):
+    """5 kg sedan in first gear, closed throttle, motoring torque 1e4 N m: the dry friction of
+    the engine stops the wheels, the car then slides towards rest; |v| never grows."""
+    c = cfg('sedan', **{'vehicle.mass': 5.0, 'engine.friction_k0': 1e4, 'tyre.model': tyre,
+                        'initial.speed': 10.0, 'initial.gear': 1, 'engine.idle_rpm': 0.0,
+                        'engine.launch_rpm': 0.0, 'engine.fuel_model': 'none'})
+    res = coast(c, rate, seconds=2.0)
+    assert np.all(np.isfinite(res.speed)) and np.all(res.speed >= 0.0)
+    assert np.all(np.diff(res.speed) <= 1e-12)
+    if tyre == 'rigid':
+        assert res.speed[-1] == 0.0
+    else:
+        # the engine holds nothing at rest (no static motoring torque): the road spins the
+        # wheels up again and the car creeps to rest on the regularised slip
+        assert res.speed[-1] < 0.2
+    scale = 0.5 * c.vehicle.mass * 10.0 ** 2 + abs(res.energy['source'])
+    assert energy_residual(res.energy) < 1e-9 * scale
+
+
+def _mf_peak_n(t, fz_n, n):
+    """n D(Fz / n), D = (a1 Fz^2 + a2 Fz) with Fz in kN per tyre (Bakker et al. 1987)."""
+    fz = fz_n / n / 1000.0
+    return n * max(t.mf_a1 * fz * fz + t.mf_a2 * fz, 0.0)
+
+
+@pytest.mark.parametrize('rate', (100.0, 1000.0))
+@pytest.mark.parametrize('mass', (5.0, 40.0))
+def test_a_torque_step_never_pushes_a_tyre_past_its_peak(rate, mass):
+    """Full throttle in first gear from rest and a full brake at speed on a light car: the
+    tangent of the slip curve at the step start would carry the force far past the peak."""
+    c = cfg('sedan', **{'vehicle.mass': mass, 'brakes.max_torque': 1e6, 'initial.speed': 20.0,
+                        'initial.gear': 1})
+    n_f, n_r = c.vehicle.tyres_per_axle
+    for throttle, brake in ((1.0, 0.0), (0.0, 1.0)):
+        res = simulate(c, constant_inputs(1.0, throttle=throttle, brake=brake, gear=1),
+                       physics_rate_hz=rate, output_rate_hz=rate)
+        peak_f = np.array([_mf_peak_n(c.tyre, fz, n_f) for fz in res.front_normal_load])
+        peak_r = np.array([_mf_peak_n(c.tyre, fz, n_r) for fz in res.rear_normal_load])
+        moving = res.speed > 0.0
+        assert np.all(np.abs(res.front_tyre_force[moving]) <= peak_f[moving] * (1 + 1e-9))
+        assert np.all(np.abs(res.rear_tyre_force[moving]) <= peak_r[moving] * (1 + 1e-9))
+        assert np.all(np.isfinite(res.speed))
+
+
+def test_brush_tyre_at_the_smallest_friction_gives_finite_forces():
+    from vehicle_longdyn.physics.tyres import brush
+    tiny = 5e-324 * 0.01                            # brush_mu > 0 times friction_scale 0.01
+    for sigma in (0.0, 1e-300, 0.1, -0.1, 1.0):
+        f, k = brush.force_sigma(tiny, 30.0, sigma, 4000.0)
+        assert math.isfinite(f) and math.isfinite(k) and abs(f) <= tiny * 4000.0 + 1e-300
+    f, k = brush.force_sigma(1.0, 30.0, 0.0, 4000.0)
+    assert f == 0.0 and k == 30.0 * 4000.0             # slope C_x = c Fz at zero slip
+    c = cfg('sedan', **{'tyre.model': 'brush', 'tyre.brush_mu': 5e-324,
+                        'road.friction_scale': 0.01, 'initial.speed': 10.0, 'initial.gear': 2})
+    res = simulate(c, constant_inputs(2.0, throttle=1.0, gear=2), physics_rate_hz=1000.0,
+                   output_rate_hz=100.0)
+    assert np.all(np.isfinite(res.speed)) and np.all(np.isfinite(res.tractive_force))
+
+
+@pytest.mark.parametrize('speeds', [(1000.0, 1000.5, 6000.0), (0.0, 1e-281, 6000.0)])
+def test_full_load_table_speeds_closer_than_one_rpm_are_refused_in_one_line(speeds):
+    base = load_config(str(ROOT / 'config' / 'sedan.yaml'))
+    with pytest.raises(ConfigError) as info:
+        config_from_flat({'engine.wot_speeds_rpm': list(speeds),
+                          'engine.wot_torques': [150.0, 200.0, 160.0]}, base)
+    msg = str(info.value)
+    assert '\n' not in msg and 'engine.wot_speeds_rpm' in msg and 'at least 1 rpm apart' in msg
+
+
+def test_a_step_of_exactly_one_rpm_in_the_full_load_table_runs():
+    c = cfg('sedan', **{'engine.wot_speeds_rpm': [0.0, 1.0, 6000.0],
+                        'engine.wot_torques': [-1e5, 1e5, 160.0], 'engine.fuel_model': 'none'})
+    res = simulate(c, constant_inputs(2.0, throttle=1.0, gear=1), physics_rate_hz=1000.0,
+                   output_rate_hz=100.0)
+    assert np.all(np.isfinite(res.speed)) and res.speed[-1] > 0.0

@@ -1,0 +1,159 @@
+"""The step of the rigid tyre and what every step shares: the driveline's dry and viscous
+drag, an absorbing source as dry friction, and the energy booking of road and source.
+
+Split from :mod:`~vehicle_longdyn.physics.kernel` (which assembles the step): the no-slip
+tyre's one degree of freedom ``m_eq v' = T_w / r - T_b / r - F_R`` (3.126-3.132), and the
+helpers the slip step uses as well.
+"""
+
+from vehicle_longdyn.physics import driveline as DL
+from vehicle_longdyn.physics import state as ST
+from vehicle_longdyn.physics import vehicle as VH
+from vehicle_longdyn.physics.gearbox import driven_speed
+from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.sources import common as SC
+from vehicle_longdyn.physics.sources import source_torque
+
+
+@jit
+def book_road_and_source(p, s, dt, v_mid, w_mid, f_rr, f_aero, f_grade, tw, tsrc, n):
+    """Energy over the step with mid-point speeds: road losses, potential energy, the work
+    of the torque source with the driveline and clutch losses; and the engine angle.
+
+    ``w_mid`` is the driven wheels' mid-point speed, ``tw`` their drive torque.
+    """
+    s[ST.L_RR] += f_rr * v_mid * dt
+    s[ST.L_AERO] += f_aero * v_mid * dt
+    s[ST.E_POT] += f_grade * v_mid * dt
+    if n <= 0.0:
+        return
+    s[ST.L_DL] += (tsrc * n - tw) * w_mid * dt
+    if s[ST.CLUTCH] == ST.CLUTCH_SLIP:
+        s[ST.E_SRC] += tsrc * p[SC.LAUNCH] * dt
+        s[ST.L_CL] += tsrc * (p[SC.LAUNCH] - n * w_mid) * dt
+        s[ST.ANG_E] += p[SC.LAUNCH] * dt
+    else:
+        s[ST.E_SRC] += tsrc * n * w_mid * dt
+        if s[ST.CLUTCH] == ST.CLUTCH_LOCKED:
+            s[ST.ANG_E] += n * w_mid * dt
+
+
+@jit
+def engaged_drag(p, tab, s, n):
+    """Driveline drag ``(D, K)`` at the driven wheels while the source is engaged, else 0."""
+    if n <= 0.0:
+        return 0.0, 0.0
+    return DL.drag_terms(p, tab, int(s[ST.GEAR]))
+
+
+@jit
+def dry_and_viscous(tw, drag_d, drag_k, w0):
+    """Split the drive torque ``tw`` (:func:`~vehicle_longdyn.physics.driveline.wheel_torque`
+    form, drag ``D sgn(w0) + K w0`` included) into what the step integrates:
+
+    ``(t_in, c_dry, c_src)``: ``t_in`` the torque applied as given (the source's torque with
+    the explicit part ``- K w0`` of the viscous drag; the implicit part is the inertia
+    ``K dt`` the caller adds), ``c_dry`` the dry-friction capacity of the drag ``D`` and
+    ``c_src`` that of an absorbing source (a source torque that brakes a forward-turning
+    wheel: engine braking, regeneration). Dry friction stops a wheel and never reverses it
+    within a step, as the brakes (3.8); a torque that only dissipates cannot add energy.
+    """
+    sgn = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
+    t_src = tw + drag_d * sgn + drag_k * w0
+    c_src = 0.0
+    if t_src < 0.0 and w0 > 0.0:
+        c_src = -t_src
+        t_src = 0.0
+    return t_src - drag_k * w0, drag_d, c_src
+
+
+@jit
+def dry_share(applied, capacity):
+    """The signed fraction of a dry-friction capacity applied (exactly +-1 while sliding)."""
+    if applied == capacity:
+        return 1.0
+    if applied == -capacity:
+        return -1.0
+    return applied / capacity if capacity > 0.0 else 0.0
+
+
+@jit
+def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
+               n):
+    """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132).
+
+    The driveline's viscous drag is implicit (it adds ``K dt / r^2`` to the mass of the step),
+    its dry drag and an absorbing source torque act with the brakes as dry friction
+    (:func:`dry_and_viscous`).
+    """
+    m = p[VH.MASS]
+    r = p[VH.RADIUS]
+    v = s[ST.V]
+    w0 = driven_speed(p, s)
+    drag_d, drag_k = engaged_drag(p, tab, s, n)
+    m_eq = m + (j_axles + jpt) / (r * r)
+    m_eff = m_eq + dt * drag_k / (r * r)
+    t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
+    f_drive = t_in / r
+    f_brake_cap = (b_total + c_dry + c_src) / r
+    if v > 0.0:
+        f_brake = f_brake_cap
+    elif v < 0.0:
+        f_brake = -f_brake_cap
+    else:
+        # at rest but not held: the brake opposes the net push up to its capacity
+        push = f_drive - f_res
+        f_brake = min(f_brake_cap, abs(push)) * (1.0 if push > 0.0 else -1.0)
+    dv = dt * (f_drive - f_brake - f_res) / m_eff
+    v_lim = p[SC.MAX_SPEED] * r / n if n > 0.0 else 0.0
+    limited = False
+    if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and v + dv > v_lim:
+        # implicit rev limiter: no more drive than ends the step at the speed limit, and
+        # never less than the fuel cut (closed-throttle torque); the source torque acts as
+        # given here (no dry-friction share)
+        gear = int(s[ST.GEAR])
+        sgn = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
+        t_cut = source_torque(p, tab, 0.0, 0.0, n * v / r, n, 0.0)
+        f_cut = (DL.wheel_torque(p, tab, gear, n, t_cut, w0) + drag_d * sgn) / r
+        f_now = (tw + drag_d * sgn) / r
+        if f_cut < f_now:
+            limited = True
+            c_src = 0.0
+            f_brake_cap = (b_total + c_dry) / r
+            f_brake = f_brake_cap if v > 0.0 else (-f_brake_cap if v < 0.0 else 0.0)
+            f_drive = max(f_cut, m_eff * (v_lim - v) / dt + f_brake + f_res)
+            tw = f_drive * r - drag_d * sgn
+            tsrc = t_cut if f_drive == f_cut else DL.source_torque_for(p, tab, gear, n, tw, w0)
+            dv = dt * (f_drive - f_brake - f_res) / m_eff
+    if v != 0.0 and (v + dv) * v < 0.0 and f_brake != 0.0 and \
+            abs(f_drive - f_res) <= f_brake_cap:
+        dv = -v                     # the brake stops the car exactly
+        f_brake = f_drive - f_res + m_eff * v / dt
+    v1 = v + dv
+    v_mid = 0.5 * (v + v1)
+    w_mid = v_mid / r
+    s[ST.V] = v1
+    s[ST.X] += v_mid * dt
+    s[ST.WF] = v1 / r
+    s[ST.WR] = v1 / r
+    s[ST.ANG_F] += w_mid * dt
+    s[ST.ANG_R] += w_mid * dt
+    s[ST.ACCEL] = dv / dt
+    fx = m * dv / dt + f_res                  # ground force on the body
+    s[ST.FXF] = fx
+    s[ST.FXR] = 0.0
+    s[ST.SLIPF] = 0.0
+    s[ST.SLIPR] = 0.0
+    f_brake_only = f_brake
+    if c_dry + c_src > 0.0:
+        # the dry-friction force applied, shared by capacity: brakes, drag, source
+        share = dry_share(f_brake, f_brake_cap)
+        f_brake_only = share * b_total / r
+        tw = r * f_drive - drag_k * dv / r - (c_dry + c_src) * share
+        if c_src > 0.0 and not limited:
+            tsrc = tsrc * share
+    elif drag_k > 0.0:
+        tw = r * f_drive - drag_k * dv / r
+    s[ST.TE] = tsrc
+    s[ST.L_BR] += f_brake_only * v_mid * dt
+    book_road_and_source(p, s, dt, v_mid, w_mid, f_rr, f_aero, f_grade, tw, tsrc, n)
