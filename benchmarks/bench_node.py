@@ -10,9 +10,14 @@ executable, started with ``config/sedan.yaml`` in its own ROS domain (localhost 
 3. The highest real-time factor with ``publish_clock: true`` at 100 Hz publishing
    (``real_time_factor: 0``, as fast as possible).
 
+4. Figure 1 again with the plant a controller is tuned against (issue 11): every sensor model
+   on (noise, bias, quantisation, latency; :data:`PLANT`) and the engine and brake actuator
+   dynamics.
+
 Run: ``source install/setup.bash; python benchmarks/bench_node.py [--window 30]``.
-Goals (issue 3): rate within 1 % of nominal, p99 gap < 1.5x nominal at 100 Hz, CPU < 15 % at
-100 Hz, latency <= 2 publish periods, >= 20x real time with publish_clock.
+Goals (issue 3, and issue 11 with sensors and actuators on): rate within 1 % of nominal, p99
+gap < 1.5x nominal at 100 Hz, CPU < 15 % at 100 Hz, latency <= 2 publish periods, >= 20x real
+time with publish_clock.
 """
 
 from __future__ import annotations
@@ -35,6 +40,18 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 from conftest import claim_domain_id, installed_executable, release_domain_id  # noqa: E402
 
 SEDAN = os.path.join(REPO, 'config', 'sedan.yaml')
+#: Sensors and actuator dynamics on (issue 11): every sensed output noisy, biased, quantised and
+#: late, the engine and the brakes with a dead time and a lag.
+PLANT = {'sensors.seed': 1,
+         **{f'sensors.{name}.{kind}': value
+            for name, scale in (('speed', 0.05), ('wheel_speed', 0.2), ('acceleration', 0.05),
+                                ('tractive_force', 20.0), ('engine_speed', 1.0),
+                                ('slip', 0.001))
+            for kind, value in (('noise_std', scale), ('bias', scale), ('resolution', scale),
+                                ('latency_s', 0.02))},
+         'engine.torque_dead_time': 0.05, 'engine.torque_time_constant': 0.15,
+         'brakes.dead_time': 0.03, 'brakes.time_constant': 0.08,
+         'brakes.torque_rate_limit': 20000.0}
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 
 
@@ -108,9 +125,9 @@ class Bench:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.005)
 
-    def rate(self, rate_hz, window_s):
+    def rate(self, rate_hz, window_s, plant=False):
         from std_msgs.msg import Float64
-        proc = self.start_sim(rate_hz=rate_hz, physics_rate_hz=1000.0)
+        proc = self.start_sim(rate_hz=rate_hz, physics_rate_hz=1000.0, **(PLANT if plant else {}))
         arrivals = []
         sub = self.node.create_subscription(
             Float64, '/speed', lambda m: arrivals.append(time.monotonic_ns()), 100)
@@ -129,7 +146,7 @@ class Bench:
               f'{np.percentile(gaps_ms, 50):.3f} ms p99 {np.percentile(gaps_ms, 99):.3f} ms '
               f'({np.percentile(gaps_ms, 99) / period_ms:.2f}x nominal), max '
               f'{gaps_ms.max():.2f} ms, sim CPU {100 * (cpu1 - cpu0) / (t1 - t0):.1f} % '
-              'of one core')
+              'of one core' + (' [sensors + actuator dynamics on]' if plant else ''))
 
     def latency(self, window_s):
         from std_msgs.msg import Float64, Int8
@@ -198,6 +215,8 @@ def main(argv=None):
         bench.rate(1000.0, args.window)
         bench.latency(args.window)
         bench.real_time_factor(args.window)
+        bench.rate(100.0, args.window, plant=True)
+        bench.rate(1000.0, args.window, plant=True)
     finally:
         bench.close()
         release_domain_id(domain)

@@ -123,6 +123,9 @@ def test_sim_node_offers_exactly_the_named_topics(ros):
         return pubs, subs
 
     expected_pubs = {'/' + n: [t] for n, t in itf.OUTPUT_TOPICS.items()}
+    expected_pubs.update({'/' + n: [t] for n, t in itf.STAMPED_OUTPUT_TOPICS.items()})
+    expected_pubs.update({n.replace('~', '/sim'): [t]
+                          for n, t in itf.GROUND_TRUTH_TOPICS.items()})
     expected_pubs[itf.CLOCK_TOPIC] = [itf.CLOCK]
     expected_pubs[itf.DIAGNOSTICS_TOPIC] = [itf.DIAGNOSTIC_ARRAY]
     expected_subs = {'/' + n: [t] for n, t in itf.INPUT_TOPICS.items()}

@@ -34,6 +34,8 @@ __all__ = [
     'NS_PER_S', 'RPM_TO_RAD_PER_S', 'RAD_PER_S_TO_RPM', 'M_PER_S_TO_KM_PER_H',
     'KM_PER_H_TO_M_PER_S',
     'FLOAT64', 'INT8', 'STRING', 'ODOMETRY', 'JOINT_STATE', 'CLOCK', 'DIAGNOSTIC_ARRAY',
+    'TWIST_STAMPED', 'ACCEL_STAMPED', 'WRENCH_STAMPED', 'STAMPED_OUTPUT_TOPICS',
+    'GROUND_TRUTH_TOPICS', 'GROUND_TRUTH_PREFIX', 'SENSED_OUTPUTS',
     'INPUT_TOPICS', 'OUTPUT_TOPICS', 'RESULT_BAG_TOPICS', 'COASTDOWN_RECORDED_TOPICS',
     'CLOCK_TOPIC', 'RUN_MARKER_TOPIC', 'METADATA_TOPIC', 'METADATA_TOPIC_SUFFIX', 'RESET_SERVICE',
     'STEP_SERVICE', 'STEP_TOPIC', 'DIAGNOSTICS_TOPIC',
@@ -62,6 +64,9 @@ ODOMETRY = 'nav_msgs/msg/Odometry'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
+ACCEL_STAMPED = 'geometry_msgs/msg/AccelStamped'
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 
 # -- topics --------------------------------------------------------------------------------
 #: The sim's inputs (and a pedal-cycle bag's topics), in the order of a pedal CSV.
@@ -74,6 +79,22 @@ OUTPUT_TOPICS: Dict[str, str] = {
 }
 #: A result bag: the sim's outputs plus ``acceleration`` (m/s^2), so CSV -> bag -> CSV is exact.
 RESULT_BAG_TOPICS: Dict[str, str] = {**OUTPUT_TOPICS, 'acceleration': FLOAT64}
+#: Stamped outputs of the sim (frame ``base_link``; the stamp is when the value was true, see
+#: ``io/sensors.py``): ``velocity`` twist.linear.x = speed (m/s), ``accel`` accel.linear.x =
+#: acceleration (m/s^2), ``wrench`` force.x = tractive force (N).
+STAMPED_OUTPUT_TOPICS: Dict[str, str] = {'velocity': TWIST_STAMPED, 'accel': ACCEL_STAMPED,
+                                         'wrench': WRENCH_STAMPED}
+#: The true values of the sensed outputs (Float64, SI), published every tick without sensor
+#: model, under the sim's private namespace: ``~/ground_truth/<output>``.
+#: The outputs with a sensor model (``sensors.<output>.*``) and their units, in seed order
+#: (append only: the position seeds the output's noise).
+SENSED_OUTPUTS: Dict[str, str] = {
+    'speed': 'm/s', 'wheel_speed': 'rad/s', 'acceleration': 'm/s^2', 'tractive_force': 'N',
+    'engine_speed': 'rad/s', 'slip': '',
+}
+GROUND_TRUTH_PREFIX = '~/ground_truth/'
+GROUND_TRUTH_TOPICS: Dict[str, str] = {GROUND_TRUTH_PREFIX + name: FLOAT64
+                                       for name in SENSED_OUTPUTS}
 #: The sim outputs the coast-down node records (besides its inputs and its own topics).
 COASTDOWN_RECORDED_TOPICS: Dict[str, str] = {
     name: OUTPUT_TOPICS[name] for name in ('speed', 'wheel_speed', 'tractive_force',

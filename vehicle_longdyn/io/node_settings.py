@@ -15,6 +15,7 @@ from typing import Tuple
 
 from vehicle_longdyn.coastdown.procedure import ProcedureSettings
 from vehicle_longdyn.io.parameter_set import ParameterSet
+from vehicle_longdyn.io.sensors import SensorSettings
 from vehicle_longdyn.physics.params import invalid, ParameterGroup, spec
 
 
@@ -133,8 +134,9 @@ class CoastdownSettings(ParameterGroup):
 
 SIM_SETTINGS = ParameterSet.of_group('sim', SimSettings)
 COASTDOWN_SETTINGS = ParameterSet.of_group('coastdown', CoastdownSettings)
-NODE_SETTINGS = (SIM_SETTINGS, COASTDOWN_SETTINGS)
+SENSOR_SETTINGS = ParameterSet.of_group('sensors', SensorSettings)
+NODE_SETTINGS = (SIM_SETTINGS, SENSOR_SETTINGS, COASTDOWN_SETTINGS)
 """Every node's settings: the names a params file may hold besides the vehicle's."""
 
 __all__ = ['SimSettings', 'CoastdownSettings', 'SIM_SETTINGS', 'COASTDOWN_SETTINGS',
-           'NODE_SETTINGS', 'check_whole_divisor']
+           'SENSOR_SETTINGS', 'NODE_SETTINGS', 'check_whole_divisor']

@@ -3,7 +3,8 @@
 Pure Python (no rclpy), so the offline tools and the docs use it too:
 
 * ``sim``: :data:`~vehicle_longdyn.io.config.VEHICLE_PARAMETERS` +
-  :data:`~vehicle_longdyn.io.node_settings.SIM_SETTINGS`;
+  :data:`~vehicle_longdyn.io.node_settings.SIM_SETTINGS` +
+  :data:`~vehicle_longdyn.io.node_settings.SENSOR_SETTINGS` (``sensors.*``);
 * ``coastdown``: :data:`~vehicle_longdyn.io.node_settings.COASTDOWN_SETTINGS` (and it tolerates
   the sim's names, so one ``/**`` params file can serve both nodes).
 """
@@ -11,10 +12,10 @@ Pure Python (no rclpy), so the offline tools and the docs use it too:
 from __future__ import annotations
 
 from vehicle_longdyn.io.config import VEHICLE_PARAMETERS
-from vehicle_longdyn.io.node_settings import COASTDOWN_SETTINGS, SIM_SETTINGS
+from vehicle_longdyn.io.node_settings import COASTDOWN_SETTINGS, SENSOR_SETTINGS, SIM_SETTINGS
 
 
-SIM_PARAMETERS = (VEHICLE_PARAMETERS, SIM_SETTINGS)
+SIM_PARAMETERS = (VEHICLE_PARAMETERS, SIM_SETTINGS, SENSOR_SETTINGS)
 """Everything the ``sim`` node declares, in reference order."""
 COASTDOWN_PARAMETERS = (COASTDOWN_SETTINGS,)
 """What the ``coastdown`` node declares (it tolerates the sim's names in a shared file)."""

@@ -34,7 +34,6 @@ import math
 import time
 from typing import Optional
 
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,14 +42,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, Int8
 from std_srvs.srv import Trigger
 
-from vehicle_longdyn.interfaces import (BASE_FRAME, CLOCK_TOPIC, JOINT_NAMES, NS_PER_S,
-                                        ODOM_FRAME, RESET_SERVICE, STEP_SERVICE, STEP_TOPIC)
+from vehicle_longdyn.interfaces import (CLOCK_TOPIC, JOINT_NAMES, NS_PER_S, RESET_SERVICE,
+                                        STEP_SERVICE, STEP_TOPIC)
 from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, OUTPUT_QOS, run_node, Throttle
 from vehicle_longdyn.nodes.diagnostics import DiagnosticsPublisher, ERROR, HealthCounters, OK, WARN
 from vehicle_longdyn.nodes.help import NodeHelp
 from vehicle_longdyn.nodes.parameters import (declare_parameters, runtime_parameter_names,
                                               with_changes)
+from vehicle_longdyn.nodes.sensors import SensedOutputs
 from vehicle_longdyn.nodes.settings import sim_parameter_specs, SIM_PARAMETERS
 from vehicle_longdyn.nodes.tick_clock import Due, TickClock
 from vehicle_longdyn.physics.params import ParameterError
@@ -66,12 +66,7 @@ class _OutputMessages:
 
     def __init__(self):
         self.clock = ClockMsg()
-        self.speed, self.wheel_speed, self.force = Float64(), Float64(), Float64()
-        self.slip, self.engine, self.gear = Float64(), Float64(), Int8()
-        self.odom = Odometry()
-        self.odom.header.frame_id = ODOM_FRAME
-        self.odom.child_frame_id = BASE_FRAME
-        self.odom.pose.pose.orientation.w = 1.0
+        self.gear = Int8()
         self.joints = JointState()
         self.joints.name = list(JOINT_NAMES)
 
@@ -82,7 +77,7 @@ class SimNode(Node):
     def __init__(self, node_name: str = 'sim', **kwargs):
         super().__init__(node_name, **kwargs)
         # Parameters first: a bad params file raises ConfigError before anything starts.
-        self._config, self._settings = declare_parameters(
+        self._config, self._settings, self._sensor_settings = declare_parameters(
             self, SIM_PARAMETERS, parameter_overrides=kwargs.get('parameter_overrides'),
             cli_args=kwargs.get('cli_args'),
             use_global_arguments=kwargs.get('use_global_arguments', True))
@@ -120,13 +115,10 @@ class SimNode(Node):
         self.create_subscription(Int8, 'gear', self._on_gear, INPUT_QOS)
         self.create_subscription(Float64, 'road_grade', self._on_road_grade, INPUT_QOS)
 
-        self._pub_speed = self.create_publisher(Float64, 'speed', OUTPUT_QOS)
-        self._pub_wheel_speed = self.create_publisher(Float64, 'wheel_speed', OUTPUT_QOS)
-        self._pub_force = self.create_publisher(Float64, 'tractive_force', OUTPUT_QOS)
-        self._pub_slip = self.create_publisher(Float64, 'slip', OUTPUT_QOS)
-        self._pub_engine = self.create_publisher(Float64, 'engine_speed', OUTPUT_QOS)
+        # speed, wheel_speed, tractive_force, slip, engine_speed, odom, the stamped outputs and
+        # ~/ground_truth/*, through the sensor model (nodes/sensors.py)
+        self._outputs = SensedOutputs(self, self._sensor_settings, node_cfg.rate_hz)
         self._pub_gear = self.create_publisher(Int8, 'current_gear', OUTPUT_QOS)
-        self._pub_odom = self.create_publisher(Odometry, 'odom', OUTPUT_QOS)
         self._pub_joints = self.create_publisher(JointState, 'joint_states', OUTPUT_QOS)
         self._pub_clock = (self.create_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
                            if node_cfg.publish_clock else None)
@@ -326,21 +318,9 @@ class SimNode(Node):
             out.clock.clock.sec, out.clock.clock.nanosec = sec, nsec
             self._pub_clock.publish(out.clock)
         # Messages are reused: publish() serialises synchronously.
-        for pub, msg, value in ((self._pub_speed, out.speed, st.speed),
-                                (self._pub_wheel_speed, out.wheel_speed, st.wheel_speed),
-                                (self._pub_force, out.force, st.tractive_force),
-                                (self._pub_slip, out.slip, st.slip),
-                                (self._pub_engine, out.engine, st.engine_speed)):
-            msg.data = float(value)
-            pub.publish(msg)
+        self._outputs.publish(self._tick_ns, st)
         out.gear.data = int(st.gear)
         self._pub_gear.publish(out.gear)
-
-        odom = out.odom
-        odom.header.stamp.sec, odom.header.stamp.nanosec = sec, nsec
-        odom.pose.pose.position.x = float(st.distance)
-        odom.twist.twist.linear.x = float(st.speed)
-        self._pub_odom.publish(odom)
 
         joints = out.joints
         joints.header.stamp.sec, joints.header.stamp.nanosec = sec, nsec
@@ -401,8 +381,14 @@ class SimNode(Node):
         return level, message, values
 
     # ------------------------------------------------------------------ services, parameters
+    @property
+    def _values(self):
+        """The values of :data:`SIM_PARAMETERS`, in its order."""
+        return self._config, self._settings, self._sensor_settings
+
     def _on_reset(self, request, response):
         self._sim.reset()
+        self._outputs.reset()
         self._reset_inputs()
         self._last_throttle_ns = None
         self._throttle_fresh = False
@@ -457,16 +443,16 @@ class SimNode(Node):
                            'file and restart the node (run-time: environment.*, '
                            'road.friction_scale, real_time_factor)')
         try:
-            with_changes(SIM_PARAMETERS, (self._config, self._settings), parameters)
+            with_changes(SIM_PARAMETERS, self._values, parameters)
         except ConfigError as exc:
             return SetParametersResult(successful=False,
                                        reason=f'{exc}; the old value is kept')
         return SetParametersResult(successful=True)
 
     def _on_parameters_set(self, parameters) -> None:
-        new, settings = with_changes(SIM_PARAMETERS, (self._config, self._settings), parameters)
+        new, settings, sensors = with_changes(SIM_PARAMETERS, self._values, parameters)
         old_rtf = self._settings.real_time_factor
-        self._config, self._settings = new, settings
+        self._config, self._settings, self._sensor_settings = new, settings, sensors
         self._sim.update_runtime(new)
         if settings.real_time_factor != old_rtf and not settings.lockstep:
             if self._pub_clock is not None:
@@ -483,7 +469,9 @@ HELP = NodeHelp(
     summary='The simulator node: the vehicle physics at a fixed rate. Subscribes throttle, '
             'brake, road_grade (std_msgs/Float64) and gear (std_msgs/Int8); publishes speed, '
             'wheel_speed, tractive_force, slip, engine_speed (Float64), current_gear (Int8), '
-            'odom, joint_states, /diagnostics (1 Hz) and, with publish_clock, /clock; '
+            'odom, joint_states, the stamped velocity, accel, wrench, the true values on '
+            '~/ground_truth/* (with the sensors.* models on the others), /diagnostics (1 Hz) '
+            'and, with publish_clock, /clock; '
             'services ~/reset and, with lockstep, ~/step (or a message on step). Ctrl-C '
             'stops it (exit 0); a bad params file is one line and exit 2.')
 
