@@ -39,9 +39,9 @@ def make_runs(cfg, noise: bool):
         v, w, f = res.speed.copy(), res.wheel_speed.copy(), res.tractive_force.copy()
         if noise:
             v += rng.normal(0.0, SPEED_SIGMA_M_PER_S, v.size)
-            w += rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius, w.size)
+            w += rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius_m, w.size)
             f += rng.normal(0.0, FORCE_SIGMA_N, f.size)
-        runs.append(CoastRun(res.time, v, mass_kg=cfg.vehicle.mass, direction=direction,
+        runs.append(CoastRun(res.time, v, mass_kg=cfg.vehicle.mass_kg, direction=direction,
                              wheel_speed_rad_per_s=w, tractive_force_n=f,
                              label=f'run {k + 1}'))
     return runs
@@ -54,11 +54,11 @@ def pct(value, ref):
 def main():
     cfg = config_from_flat({'initial.speed': 33.0, 'initial.gear': 0},
                            load_config(resolve_config_path('sedan.yaml')))
-    g, m = cfg.environment.gravity, cfg.vehicle.mass
-    f0, f1 = cfg.rolling_resistance.f0 * m * g, cfg.rolling_resistance.f1 * m * g
+    g, m = cfg.environment.gravity_m_per_s2, cfg.vehicle.mass_kg
+    f0, f1 = cfg.rolling_resistance.f0 * m * g, cfg.rolling_resistance.f1_s_per_m * m * g
     c = cfg.aero_coefficient
-    inertia = (cfg.wheels.front_axle_inertia + cfg.wheels.rear_axle_inertia
-               + cfg.gearbox.output_inertia * cfg.gearbox.final_drive ** 2)
+    inertia = (cfg.wheels.front_axle_inertia_kg_m2 + cfg.wheels.rear_axle_inertia_kg_m2
+               + cfg.gearbox.output_inertia_kg_m2 * cfg.gearbox.final_drive ** 2)
     print(f'truth: F0 {f0:.3f} N, f1 {f1:.4f} N s/m, c {c:.5f} N s^2/m^2, '
           f'I_rot {inertia:.4f} kg m^2 (sedan, MF tyre)')
     print(f'data: {N_RUNS} runs x {DURATION_S:g} s at {RATE_HZ:g} Hz '
@@ -68,7 +68,7 @@ def main():
         label = (f'noisy (speed {SPEED_SIGMA_M_PER_S} m/s, force {FORCE_SIGMA_N:g} N, '
                  f'seed {SEED})' if noise else 'noise-free')
         t0 = time.perf_counter()
-        res = fit_coastdown(runs, wheel_radius_m=cfg.vehicle.wheel_radius)
+        res = fit_coastdown(runs, wheel_radius_m=cfg.vehicle.wheel_radius_m)
         wall = time.perf_counter() - t0
         print(f'\n== {label}: fit_coastdown wall time {wall:.3f} s '
               f'({1e3 * wall / N_RUNS:.1f} ms per run), method {res.method}')

@@ -344,8 +344,8 @@ def package_energies(config, result, params):
     per = int(round(params.physics_rate_hz / params.control_rate_hz))
     per_second = int(round(params.control_rate_hz))
     sim = Simulator(config, physics_rate_hz=params.physics_rate_hz)
-    m = config.vehicle.mass
-    jf, jr = config.wheels.front_axle_inertia, config.wheels.rear_axle_inertia
+    m = config.vehicle.mass_kg
+    jf, jr = config.wheels.front_axle_inertia_kg_m2, config.wheels.rear_axle_inertia_kg_m2
 
     def demand_side(sim):
         st = sim.state
@@ -415,7 +415,7 @@ def measure(name, cycle, repeat, params):
         # the same pedals with the engine map a config of this package carries (speed x
         # torque): fuel does not change the motion, so the trace is the same
         own = dict(flat, **fusion_speed_torque_map())
-        pk_e['fuel_own_map'] = package_energies(package_config(own, cfg.vehicle.mass), res,
+        pk_e['fuel_own_map'] = package_energies(package_config(own, cfg.vehicle.mass_kg), res,
                                                 params).get('fuel')
     return {
         'fs_s': statistics.median(fs_times), 'pk_s': statistics.median(pk_times),

@@ -140,12 +140,12 @@ def configs(draw):
         n_pts = draw(st.integers(2, 6))
         wot['wot_speeds_rpm'] = draw(increasing(_meta(P.Engine, 'wot_speeds_rpm'), n_pts,
                                                 P.WOT_MIN_STEP_RPM))
-        wot['wot_torques'] = tuple(draw(st.lists(bounded(_meta(P.Engine, 'wot_torques')),
-                                                 min_size=n_pts, max_size=n_pts)))
+        torque = bounded(_meta(P.Engine, 'wot_torques_nm'))
+        wot['wot_torques_nm'] = tuple(draw(st.lists(torque, min_size=n_pts, max_size=n_pts)))
     else:
         # polynomial in rpm, highest power first: torque within the table's range up to max_rpm
         deg = draw(st.integers(0, 3))
-        peak = draw(bounded(_meta(P.Engine, 'wot_torques')))
+        peak = draw(bounded(_meta(P.Engine, 'wot_torques_nm')))
         wot['wot_torque_poly'] = tuple(
             draw(st.floats(-1.0, 1.0)) * abs(peak) / max(eng_max, 1.0) ** k
             for k in range(deg, 0, -1)) + (peak,)
@@ -155,8 +155,8 @@ def configs(draw):
         pt_map = dict(
             map_throttles=draw(increasing(_meta(P.Engine, 'map_throttles'), nt)),
             map_speeds_rpm=draw(increasing(_meta(P.Engine, 'map_speeds_rpm'), ns)),
-            map_torques=tuple(draw(st.lists(bounded(_meta(P.Engine, 'map_torques')),
-                                            min_size=nt * ns, max_size=nt * ns))))
+            map_torques_nm=tuple(draw(st.lists(bounded(_meta(P.Engine, 'map_torques_nm')),
+                                               min_size=nt * ns, max_size=nt * ns))))
     engine = draw(group(P.Engine, dict(max_rpm=st.just(eng_max), idle_rpm=st.just(idle),
                                        launch_rpm=st.just(launch),
                                        **{k: st.just(v) for k, v in {**wot, **pt_map}.items()})))
@@ -165,8 +165,8 @@ def configs(draw):
     up = draw(bounded(_meta(P.Gearbox, 'upshift_rpm')))
     gearbox = draw(group(P.Gearbox, dict(
         ratios=st.lists(ratio, min_size=n, max_size=n).map(tuple),
-        shift_time=st.one_of(st.just(1), st.just(max(n - 1, 1))).flatmap(
-            lambda k: st.lists(bounded(_meta(P.Gearbox, 'shift_time')), min_size=k,
+        shift_time_s=st.one_of(st.just(1), st.just(max(n - 1, 1))).flatmap(
+            lambda k: st.lists(bounded(_meta(P.Gearbox, 'shift_time_s')), min_size=k,
                                max_size=k).map(tuple)),
         upshift_rpm=st.just(up),
         downshift_rpm=bounded(dict(lo=0.0, hi=up, lo_open=False, hi_open=up > 0.0)) if up > 0
@@ -235,44 +235,46 @@ def cycles(draw, n_gears, rate_hz, n_steps):
 # ---- the physics bounds (from the config, by hand) ------------------------------------------
 def _source_power_w(c):
     if c.powertrain_type != 'ice':
-        return c.motor.max_power
+        return c.motor.max_power_w
     eng = c.engine
     if eng.wot_torque_poly:
         rpm = np.linspace(0.0, eng.max_rpm, 4001)
         t_max = float(np.polyval(eng.wot_torque_poly, rpm).max())
     else:
-        t_max = max(eng.wot_torques)
+        t_max = max(eng.wot_torques_nm)
     if eng.part_throttle == 'map':
-        t_max = max(t_max, max(eng.map_torques))
+        t_max = max(t_max, max(eng.map_torques_nm))
     return max(t_max, 0.0) * eng.max_rpm * RPM
 
 
 def _push_per_mass(c):
     env, veh = c.environment, c.vehicle
     theta = math.atan(MAX_ABS_GRADE)
-    drag = 0.5 * env.rho_kg_per_m3 * veh.drag_coefficient * veh.frontal_area * env.wind_speed ** 2
-    return env.gravity * math.sin(theta) + drag / veh.mass
+    drag = 0.5 * env.rho_kg_per_m3 * veh.drag_coefficient * veh.frontal_area_m2 \
+        * env.wind_speed_m_per_s ** 2
+    return env.gravity_m_per_s2 * math.sin(theta) + drag / veh.mass_kg
 
 
 def initial_energy_j(c):
     """Kinetic + rotational energy at the start (an upper bound: wheel inertia floor 1e-3)."""
-    v0, r = c.initial.speed, c.vehicle.wheel_radius
-    j_wheels = max(c.wheels.front_axle_inertia, 1e-3) + max(c.wheels.rear_axle_inertia, 1e-3)
-    j_wheels += c.gearbox.output_inertia * c.gearbox.final_drive ** 2
+    v0, r = c.initial.speed_m_per_s, c.vehicle.wheel_radius_m
+    j_wheels = max(c.wheels.front_axle_inertia_kg_m2, 1e-3) \
+        + max(c.wheels.rear_axle_inertia_kg_m2, 1e-3)
+    j_wheels += c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
     if c.powertrain_type == 'ice':
         n = c.overall_ratio(c.initial.gear) if c.initial.gear else 0.0
         we = max(c.engine.idle_rpm, c.engine.launch_rpm) * RPM + n * v0 / r
-        j_src = c.engine.inertia
+        j_src = c.engine.inertia_kg_m2
     else:
         n = c.overall_ratio(c.initial.gear) if c.initial.gear else 0.0
-        we, j_src = n * v0 / r, c.motor.inertia
-    return 0.5 * c.vehicle.mass * v0 ** 2 + 0.5 * j_wheels * (v0 / r) ** 2 \
+        we, j_src = n * v0 / r, c.motor.inertia_kg_m2
+    return 0.5 * c.vehicle.mass_kg * v0 ** 2 + 0.5 * j_wheels * (v0 / r) ** 2 \
         + 0.5 * j_src * we ** 2
 
 
 def speed_bound(c, t):
     """``|v(t)|`` no source of this power and no push of this size can exceed, m/s."""
-    m = c.vehicle.mass
+    m = c.vehicle.mass_kg
     t = np.asarray(t, dtype=float)
     return np.sqrt(2.0 * (initial_energy_j(c) + _source_power_w(c) * t) / m) \
         + _push_per_mass(c) * t
@@ -294,7 +296,7 @@ def force_bound(c):
     """Largest ground force of all tyres of a slip model, N (None for the rigid tyre)."""
     if c.tyre.model == 'rigid':
         return None
-    w = c.vehicle.mass * c.environment.gravity
+    w = c.vehicle.mass_kg * c.environment.gravity_m_per_s2
     total = 0.0
     for n in c.vehicle.tyres_per_axle:
         total += n * _max_d_per_tyre(c, w / n)
@@ -308,11 +310,11 @@ def stored_energy_level_j(c, res):
     round-off of the largest of them: a wheel of 158 kg m^2 at 3000 rad/s holds 7e8 J, and
     2,000 steps of its speed at double precision move that by ~1e-4 J.
     """
-    j_wheels = c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-    src = c.engine.inertia if c.powertrain_type == 'ice' else c.motor.inertia
+    j_wheels = c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+    src = c.engine.inertia_kg_m2 if c.powertrain_type == 'ice' else c.motor.inertia_kg_m2
     w2 = np.maximum(res.front_wheel_speed ** 2, res.rear_wheel_speed ** 2)
-    level = 0.5 * c.vehicle.mass * res.speed ** 2 + 0.5 * j_wheels * w2 \
-        + 0.5 * c.gearbox.output_inertia * c.gearbox.final_drive ** 2 * w2 \
+    level = 0.5 * c.vehicle.mass_kg * res.speed ** 2 + 0.5 * j_wheels * w2 \
+        + 0.5 * c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2 * w2 \
         + 0.5 * src * res.engine_speed ** 2
     return float(level.max())
 
@@ -356,7 +358,8 @@ def check_run(c, cycle, rate_hz):
         # rolling resistance's (the Karnopp band, at most f0 m g): both count there
         held = (res.speed == 0.0) & (res.front_wheel_speed == 0.0) & \
             (res.rear_wheel_speed == 0.0)
-        fmax = fmax + held * (c.rolling_resistance.f0 * c.vehicle.mass * c.environment.gravity)
+        fmax = fmax \
+            + held * (c.rolling_resistance.f0 * c.vehicle.mass_kg * c.environment.gravity_m_per_s2)
         over = np.flatnonzero(np.abs(res.tractive_force) > fmax * (1.0 + 1e-9) + 1e-6)
         if over.size:
             i = over[0]

@@ -50,11 +50,12 @@ def step_cycle(t_step, duration, *, throttle=(0.0, 0.0), brake=(0.0, 0.0)):
 
 def m_eq_kg(c):
     """Equivalent mass of the single-gear EV, by hand (3.132)."""
-    r = c.vehicle.wheel_radius
+    r = c.vehicle.wheel_radius_m
     n = c.gearbox.ratios[0] * c.gearbox.final_drive
-    j = (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-         + c.gearbox.output_inertia * c.gearbox.final_drive ** 2 + c.motor.inertia * n ** 2)
-    return c.vehicle.mass + j / r ** 2
+    j = (c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+         + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+         + c.motor.inertia_kg_m2 * n ** 2)
+    return c.vehicle.mass_kg + j / r ** 2
 
 
 def response(res, t_step):
@@ -88,8 +89,8 @@ def test_throttle_step_dead_time_and_63_percent_after_one_time_constant(rate):
     n = c.gearbox.ratios[0] * c.gearbox.final_drive
     eta = c.driveline.efficiency_gearbox[0] * c.driveline.efficiency_final_drive \
         * c.driveline.efficiency_other
-    expected = c.vehicle.mass / m_eq_kg(c) * 0.3 * c.motor.max_torque * n * eta \
-        / c.vehicle.wheel_radius
+    expected = c.vehicle.mass_kg / m_eq_kg(c) * 0.3 * c.motor.max_torque_nm * n * eta \
+        / c.vehicle.wheel_radius_m
     assert change == pytest.approx(expected, rel=1e-9)
 
 
@@ -128,7 +129,8 @@ def test_brake_step_dead_time_and_lag():
     assert abs(t[moved[0]] - 1e-3 - (t0 + dead)) <= 0.5e-3 + 1e-12
     k = np.argmin(np.abs(t - (t0 + dead + tau)))
     assert frac[k] == pytest.approx(ONE_TAU, abs=EXACT)
-    expected = -c.vehicle.mass / m_eq_kg(c) * 0.3 * c.brakes.max_torque / c.vehicle.wheel_radius
+    expected = -c.vehicle.mass_kg / m_eq_kg(c) * 0.3 * c.brakes.max_torque_nm \
+        / c.vehicle.wheel_radius_m
     assert change == pytest.approx(expected, rel=1e-9)
 
 
@@ -136,7 +138,7 @@ def test_brake_torque_rate_limit_is_a_ramp():
     rate_limit, t0 = 4000.0, 0.5        # N m/s; 0.5 x 6000 N m takes 0.75 s
     c = constant_road_ev(motor__regen=False, brakes__torque_rate_limit=rate_limit,
                          initial__speed=25.0)
-    target = 0.5 * c.brakes.max_torque
+    target = 0.5 * c.brakes.max_torque_nm
     ramp = target / rate_limit
     res = simulate(c, step_cycle(t0, 2.0, brake=(0.0, 0.5)), physics_rate_hz=1000.0,
                    output_rate_hz=1000.0)

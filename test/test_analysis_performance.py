@@ -62,7 +62,7 @@ def quadratic_wot_config(**extra):
 @pytest.mark.parametrize('name', ['sedan.yaml', 'diesel_van.yaml', 'ev.yaml'])
 def test_tractive_force_is_the_models_wot_torque_through_the_driveline(name):
     config = cfg(name)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     w_launch = 0.0 if config.powertrain_type == 'electric' else \
         config.engine.launch_rpm * RPM
     for gear in range(1, config.n_gears + 1):
@@ -78,7 +78,7 @@ def test_tractive_force_is_the_models_wot_torque_through_the_driveline(name):
 
 
 def test_road_load_coefficients_match_the_model_with_wind_and_grade():
-    config = replace(cfg('sedan.yaml'), 'environment', wind_speed=8.0,
+    config = replace(cfg('sedan.yaml'), 'environment', wind_speed_m_per_s=8.0,
                      wind_direction_deg=150.0)
     for grade in (0.0, 0.08, -0.05):
         curves = _Curves(config, grade)
@@ -101,7 +101,7 @@ def test_equivalent_mass_sedan_by_hand():
 
 def test_equivalent_mass_ev_uses_the_rotor_and_textbook_has_none():
     ev = cfg('ev.yaml')
-    r = ev.vehicle.wheel_radius
+    r = ev.vehicle.wheel_radius_m
     expected = 1850.0 + (1.6 + 1.8) / r ** 2 + 0.03 * 81 / r ** 2 + 0.06 * 81 / r ** 2
     assert rel_err(equivalent_mass(ev, 1).equivalent_mass_kg, expected) < 1e-14
     assert equivalent_mass(cfg('textbook_ctp.yaml'), 3).ratio == 1.0
@@ -187,7 +187,8 @@ def test_max_grade_holds_speed_in_the_simulator():
     config = cfg('textbook_ctp.yaml')
     gear, v = 2, 15.0
     grade = max_grade(config, gear, v)
-    sim_cfg = replace(replace(config, 'initial', speed=v, gear=gear), 'gearbox', mode='manual')
+    sim_cfg = replace(replace(config, 'initial', speed_m_per_s=v, gear=gear), 'gearbox',
+                      mode='manual')
     sim = Simulator(sim_cfg, 1000.0)
     sim.advance(2000, 1.0, 0.0, gear, grade)
     assert abs(sim.state.speed - v) < 1e-6
@@ -229,7 +230,7 @@ def test_wot_run_matches_the_cpp_closed_form():
 def test_optimal_shifts_minimise_the_time_without_shift_losses():
     # greedy maximal acceleration at every speed minimises t = int dv / a(v) when a shift
     # costs nothing, so any other shift speeds are slower
-    config = replace(cfg('diesel_van.yaml'), 'gearbox', shift_time=(0.0,))
+    config = replace(cfg('diesel_van.yaml'), 'gearbox', shift_time_s=(0.0,))
     shifts = optimal_shift_points(config)
     assert any(s.limit == 'crossing' for s in shifts)
     best = [s.speed_m_per_s for s in shifts]
@@ -289,7 +290,7 @@ def test_driveline_efficiency_recovered_from_a_simulated_test():
     config = replace(cfg('textbook_ctp.yaml'), 'driveline', efficiency_gearbox=(0.9,))
     gear, grade = 3, 0.06
     v = balance_point(config, gear, grade).max_speed_m_per_s
-    sim = Simulator(replace(replace(config, 'initial', speed=v, gear=gear), 'gearbox',
+    sim = Simulator(replace(replace(config, 'initial', speed_m_per_s=v, gear=gear), 'gearbox',
                             mode='manual'), 1000.0)
     sim.advance(3000, 1.0, 0.0, gear, grade)
     st = sim.state

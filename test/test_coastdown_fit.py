@@ -46,13 +46,13 @@ def rel_err(value, truth):
 
 def sim_truth(cfg):
     """F0, f1, c (N, N s/m, N s^2/m^2) and I_rot at the wheels in neutral (3.172)."""
-    g = cfg.environment.gravity
-    m = cfg.vehicle.mass
-    inertia = (cfg.wheels.front_axle_inertia + cfg.wheels.rear_axle_inertia
-               + cfg.gearbox.output_inertia * cfg.gearbox.final_drive ** 2)
-    return dict(f0=cfg.rolling_resistance.f0 * m * g, f1=cfg.rolling_resistance.f1 * m * g,
+    g = cfg.environment.gravity_m_per_s2
+    m = cfg.vehicle.mass_kg
+    inertia = (cfg.wheels.front_axle_inertia_kg_m2 + cfg.wheels.rear_axle_inertia_kg_m2
+               + cfg.gearbox.output_inertia_kg_m2 * cfg.gearbox.final_drive ** 2)
+    return dict(f0=cfg.rolling_resistance.f0 * m * g, f1=cfg.rolling_resistance.f1_s_per_m * m * g,
                 c=cfg.aero_coefficient, inertia=inertia, mass=m,
-                radius=cfg.vehicle.wheel_radius)
+                radius=cfg.vehicle.wheel_radius_m)
 
 
 def sim_runs(n_runs, *, tyre='magic_formula', noise=False, seed=7, grade=0.0, mass=None,
@@ -71,10 +71,10 @@ def sim_runs(n_runs, *, tyre='magic_formula', noise=False, seed=7, grade=0.0, ma
         v, w, f = res.speed, res.wheel_speed, res.tractive_force
         if noise:
             v = v + rng.normal(0.0, SPEED_SIGMA_M_PER_S, v.size)
-            w = w + rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius, w.size)
+            w = w + rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius_m, w.size)
             f = f + rng.normal(0.0, FORCE_SIGMA_N, f.size)
         keep = res.speed > 1.0
-        runs.append(CoastRun(res.time[keep], v[keep], mass_kg=cfg.vehicle.mass,
+        runs.append(CoastRun(res.time[keep], v[keep], mass_kg=cfg.vehicle.mass_kg,
                              direction=direction,
                              wheel_speed_rad_per_s=w[keep] if with_force else None,
                              tractive_force_n=f[keep] if with_force else None,

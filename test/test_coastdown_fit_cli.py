@@ -33,10 +33,10 @@ def sedan(**flat):
 
 
 def truth(cfg):
-    g, m = cfg.environment.gravity, cfg.vehicle.mass
+    g, m = cfg.environment.gravity_m_per_s2, cfg.vehicle.mass_kg
     return dict(f0=cfg.rolling_resistance.f0 * m * g, c=cfg.aero_coefficient,
-                inertia=cfg.wheels.front_axle_inertia + cfg.wheels.rear_axle_inertia
-                + cfg.gearbox.output_inertia * cfg.gearbox.final_drive ** 2)
+                inertia=cfg.wheels.front_axle_inertia_kg_m2 + cfg.wheels.rear_axle_inertia_kg_m2
+                + cfg.gearbox.output_inertia_kg_m2 * cfg.gearbox.final_drive ** 2)
 
 
 def drive_and_coast(cfg, n_runs, coast_s=100.0, drive_s=40.0, coast=True):
@@ -87,8 +87,8 @@ def sim_bag(tmp_path_factory):
     cfg = sedan()
     path = tmp_path_factory.mktemp('cd') / 'car1_coastdown'
     write_result_bag(path, drive_and_coast(cfg, 2), namespace='/car1',
-                     metadata={'mass_kg': cfg.vehicle.mass,
-                               'wheel_radius_m': cfg.vehicle.wheel_radius},
+                     metadata={'mass_kg': cfg.vehicle.mass_kg,
+                               'wheel_radius_m': cfg.vehicle.wheel_radius_m},
                      metadata_topic=META_TOPIC)
     return path, truth(cfg)
 

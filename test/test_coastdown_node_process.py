@@ -74,9 +74,9 @@ def truth(sim_params):
     flat = read_params_file(SEDAN)
     flat.update(read_params_file(sim_params))
     cfg = config_from_flat(flat)
-    m, g = cfg.vehicle.mass, cfg.environment.gravity
-    rho = cfg.environment.air_pressure / (287.05 * cfg.environment.air_temperature)
-    c = 0.5 * rho * cfg.vehicle.drag_coefficient * cfg.vehicle.frontal_area
+    m, g = cfg.vehicle.mass_kg, cfg.environment.gravity_m_per_s2
+    rho = cfg.environment.air_pressure_pa / (287.05 * cfg.environment.air_temperature_k)
+    c = 0.5 * rho * cfg.vehicle.drag_coefficient * cfg.vehicle.frontal_area_m2
     f0 = cfg.rolling_resistance.f0 * m * g
     return f0 + c * WIND_M_PER_S ** 2, c, cfg
 

@@ -39,7 +39,7 @@ def test_without_schema_version_the_current_one_is_assumed(tmp_path):
                                      '    vehicle:\n      mass: 1234.0\n')
     implicit = write_params(tmp_path, '    vehicle:\n      mass: 1234.0\n', 'implicit.yaml')
     assert load_config(current) == load_config(implicit)
-    assert load_config(current).vehicle.mass == 1234.0
+    assert load_config(current).vehicle.mass_kg == 1234.0
 
 
 @pytest.mark.parametrize('value', [schema.SCHEMA_VERSION + 1, 0, True, '1', 1.0])
@@ -58,7 +58,7 @@ def test_a_renamed_parameter_works_under_its_old_name_with_one_warning(monkeypat
     path = write_params(tmp_path, '    vehicle:\n      weight: 987.0\n')
     with pytest.warns(ConfigDeprecationWarning) as record:
         config = load_config(path)
-    assert config.vehicle.mass == 987.0
+    assert config.vehicle.mass_kg == 987.0
     assert len(record) == 1
     message = str(record[0].message)
     assert message == (f'{path}: vehicle.weight is deprecated: renamed to vehicle.mass in '
@@ -104,7 +104,7 @@ def test_cli_prints_a_deprecation_as_one_line(monkeypatch, tmp_path, capsys):
     path = write_params(tmp_path, '    vehicle:\n      weight: 987.0\n')
 
     def run(args):
-        return f'mass {load_config(path).vehicle.mass:g}'
+        return f'mass {load_config(path).vehicle.mass_kg:g}'
 
     assert run_main('tool', argparse.ArgumentParser, run, []) == 0
     out, err = capsys.readouterr()

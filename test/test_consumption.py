@@ -70,12 +70,13 @@ def test_steady_speed_consumption_closed_forms():
         'engine.bsfc_g_per_kwh': [bsfc] * 4, 'electrical.aux_power_w': 0.0,
         'driveline.efficiency_gearbox': [eta], 'driveline.efficiency_final_drive': 1.0,
         'driveline.efficiency_other': 1.0})
-    m, g = cfg.vehicle.mass, cfg.environment.gravity
+    m, g = cfg.vehicle.mass_kg, cfg.environment.gravity_m_per_s2
     rho = 101325.0 / (287.05 * 288.15)                        # p / (R T), the sedan's air
-    c = 0.5 * rho * cfg.vehicle.drag_coefficient * cfg.vehicle.frontal_area
+    c = 0.5 * rho * cfg.vehicle.drag_coefficient * cfg.vehicle.frontal_area_m2
     for row in steady_speed_consumption(cfg):
         v = row.speed_km_per_h / 3.6
-        f_r = (cfg.rolling_resistance.f0 + cfg.rolling_resistance.f1 * v) * m * g + c * v * v
+        f_r = (cfg.rolling_resistance.f0 + cfg.rolling_resistance.f1_s_per_m * v) * m * g \
+            + c * v * v
         assert row.road_load_n == pytest.approx(f_r, rel=1e-12)
         fuel_g_per_s = bsfc * f_r * v / eta / 3.6e6          # BSFC x engine power
         litres_per_km = fuel_g_per_s / 747.5 / v * 1000.0    # 0.7475 kg/L

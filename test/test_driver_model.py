@@ -144,7 +144,7 @@ def test_cycle_time_origin_does_not_matter(sedan):
 
 def test_a_rolling_start_keeps_the_initial_gear(sedan):
     from dataclasses import replace
-    rolling = replace(sedan, initial=replace(sedan.initial, speed=20.0, gear=4))
+    rolling = replace(sedan, initial=replace(sedan.initial, speed_m_per_s=20.0, gear=4))
     t = np.arange(0.0, 31.0)
     res = drive_cycle(rolling, t, np.full(t.size, 20.0))
     assert res.pedals.gear[0] == 4 and res.gear[0] == 4

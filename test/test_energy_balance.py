@@ -161,9 +161,9 @@ def test_target_coefficients_give_f0_f1_f2_on_a_level_road():
     v = np.array([0.5, 5.0, 13.9, 27.8, 40.0])
     np.testing.assert_allclose(road_load_n(cfg, v), f0 + f1 * v + f2 * v * v, rtol=1e-14)
     # grade still applies: m g sin(theta)
-    g = cfg.environment.gravity
+    g = cfg.environment.gravity_m_per_s2
     grade = 0.05
     th = np.arctan(grade)
     np.testing.assert_allclose(road_load_n(cfg, 20.0, grade),
                                (f0 + f1 * 20.0) * np.cos(th) + f2 * 400.0
-                               + cfg.vehicle.mass * g * np.sin(th), rtol=1e-14)
+                               + cfg.vehicle.mass_kg * g * np.sin(th), rtol=1e-14)

@@ -51,7 +51,7 @@ def energy_residual(e):
 @pytest.mark.parametrize('drag_nm', (0.5, 1000.0))
 def test_dry_driveline_drag_decelerates_uniformly_and_stops_without_reversing(rate, drag_nm):
     c = cfg('ev', **BARE_EV, **{'driveline.other_drag_torque': drag_nm})
-    r, m, v0 = c.vehicle.wheel_radius, c.vehicle.mass, 10.0
+    r, m, v0 = c.vehicle.wheel_radius_m, c.vehicle.mass_kg, 10.0
     decel = drag_nm / (r * m)                    # D / (r m_eq), m_eq = m (no inertia)
     res = coast(c, rate)
     assert np.all(res.speed >= 0.0) and np.all(np.diff(res.speed) <= 0.0)
@@ -70,7 +70,7 @@ def test_dry_driveline_drag_decelerates_uniformly_and_stops_without_reversing(ra
 def test_viscous_driveline_drag_is_implicit(rate):
     k = 10.0                                      # N m s/rad at the wheels
     c = cfg('ev', **BARE_EV, **{'driveline.other_viscous_coefficient': k})
-    r, m, v0, dt = c.vehicle.wheel_radius, c.vehicle.mass, 10.0, 1.0 / rate
+    r, m, v0, dt = c.vehicle.wheel_radius_m, c.vehicle.mass_kg, 10.0, 1.0 / rate
     res = coast(c, rate, seconds=0.05)
     factor = 1.0 / (1.0 + dt * k / (r * r * m))  # implicit Euler of m v' = -K v / r^2
     expected = v0 * factor ** np.arange(len(res.time))
@@ -82,7 +82,7 @@ def test_viscous_driveline_drag_is_implicit(rate):
 def test_viscous_drag_converges_to_the_exponential():
     k = 10.0
     c = cfg('ev', **BARE_EV, **{'driveline.other_viscous_coefficient': k})
-    r, m = c.vehicle.wheel_radius, c.vehicle.mass
+    r, m = c.vehicle.wheel_radius_m, c.vehicle.mass_kg
     res = coast(c, 100000.0, seconds=0.02)
     exact = 10.0 * np.exp(-k * res.time / (r * r * m))
     assert np.max(np.abs(res.speed - exact)) < 2e-3 * 10.0
@@ -105,7 +105,7 @@ def test_engine_braking_on_a_light_car_stops_it_and_never_rolls_it_back(tyre, ra
         # the engine holds nothing at rest (no static motoring torque): the road spins the
         # wheels up again and the car creeps to rest on the regularised slip
         assert res.speed[-1] < 0.2
-    scale = 0.5 * c.vehicle.mass * 10.0 ** 2 + abs(res.energy['source'])
+    scale = 0.5 * c.vehicle.mass_kg * 10.0 ** 2 + abs(res.energy['source'])
     assert energy_residual(res.energy) < 1e-9 * scale
 
 

@@ -31,6 +31,7 @@ TIGHTENED = [('vehicle', 'mass', 1.0), ('road', 'friction_scale', 0.01),
 
 def _with(base, group, name, value):
     grp = getattr(base, group)
+    name = type(grp).field_name(f'{group}.{name}')          # vehicle.mass -> mass_kg
     if isinstance(getattr(grp, name), tuple):
         value = (value,) * len(getattr(grp, name))
     return dataclasses.replace(base, **{group: dataclasses.replace(grp, **{name: value})})
@@ -67,9 +68,10 @@ def test_the_textbook_idealisations_run_clean():
     fuel map: the sedan's BSFC map starts at 800 rpm and must cover idle..max)."""
     c = load_config('sedan')
     c = dataclasses.replace(
-        c, engine=dataclasses.replace(c.engine, inertia=0.0, idle_rpm=0.0, fuel_model='none'),
-        gearbox=dataclasses.replace(c.gearbox, output_inertia=0.0),
-        wheels=P.Wheels(front_axle_inertia=0.0, rear_axle_inertia=0.0),
+        c,
+        engine=dataclasses.replace(c.engine, inertia_kg_m2=0.0, idle_rpm=0.0, fuel_model='none'),
+        gearbox=dataclasses.replace(c.gearbox, output_inertia_kg_m2=0.0),
+        wheels=P.Wheels(front_axle_inertia_kg_m2=0.0, rear_axle_inertia_kg_m2=0.0),
         driveline=dataclasses.replace(
             c.driveline, efficiency_gearbox=(1.0,), efficiency_final_drive=1.0,
             efficiency_other=1.0, efficiency_reverse=1.0),
@@ -81,10 +83,10 @@ def test_the_textbook_idealisations_run_clean():
 def test_an_axle_never_carries_more_than_the_weight():
     """A tall car on a tiny wheelbase (h / L ~ 1e132): the rear takes the weight, no more."""
     c = load_config('sedan')
-    c = dataclasses.replace(c, vehicle=dataclasses.replace(c.vehicle, wheelbase=1e-132,
-                                                           cg_height=3.7))
+    c = dataclasses.replace(c, vehicle=dataclasses.replace(c.vehicle, wheelbase_m=1e-132,
+                                                           cg_height_m=3.7))
     sim = Simulator(c, 1000.0)
-    weight = c.vehicle.mass * c.environment.gravity
+    weight = c.vehicle.mass_kg * c.environment.gravity_m_per_s2
     for _ in range(200):
         sim.advance(5, 1.0, 0.0, 1, 0.0)
         s = sim.state

@@ -107,7 +107,7 @@ def test_runtime_parameter_changes(ros):
     ok = sim.set_parameters([Parameter('environment.wind_speed', value=12.5),
                              Parameter('road.friction_scale', value=0.3)])
     assert all(r.successful for r in ok)
-    assert sim._config.environment.wind_speed == 12.5
+    assert sim._config.environment.wind_speed_m_per_s == 12.5
     assert sim._sim.config.road.friction_scale == 0.3
     bad = sim.set_parameters([Parameter('environment.air_pressure', value=5.0)])[0]
     assert not bad.successful
@@ -124,7 +124,7 @@ def test_runtime_parameter_changes(ros):
     assert sim.get_parameter('gearbox.final_drive').value == 4.1
     wrong_type = sim.set_parameters([Parameter('environment.wind_speed', value='fast')])[0]
     assert not wrong_type.successful
-    assert sim._config.environment.wind_speed == 12.5
+    assert sim._config.environment.wind_speed_m_per_s == 12.5
 
 
 def test_clock_jitter_never_skips_or_doubles_a_tick(ros):

@@ -198,11 +198,11 @@ def test_uphill_grade_slows_the_vehicle(ros, launch_exe, params_file):
         dt = (stamp_ns(b) - stamp_ns(a)) * 1e-9
         return (a.twist.twist.linear.x - b.twist.twist.linear.x) / dt
 
-    mass = cfg.vehicle.mass
-    r = cfg.vehicle.wheel_radius
-    m_eq = mass + (cfg.wheels.front_axle_inertia + cfg.wheels.rear_axle_inertia
-                   + cfg.gearbox.output_inertia * cfg.gearbox.final_drive ** 2) / r ** 2
-    extra = cfg.environment.gravity * math.sin(math.atan(0.1)) * mass / m_eq
+    mass = cfg.vehicle.mass_kg
+    r = cfg.vehicle.wheel_radius_m
+    m_eq = mass + (cfg.wheels.front_axle_inertia_kg_m2 + cfg.wheels.rear_axle_inertia_kg_m2
+                   + cfg.gearbox.output_inertia_kg_m2 * cfg.gearbox.final_drive ** 2) / r ** 2
+    extra = cfg.environment.gravity_m_per_s2 * math.sin(math.atan(0.1)) * mass / m_eq
 
     def last_decel():
         a, b = session.odom.messages[-2:]

@@ -75,7 +75,7 @@ def sim_0_100(config, report):
 
 def sim_kinematic_top(config, gear, v_kin):
     """WOT in ``gear`` from half its top speed until the rev limiter starts."""
-    sim = Simulator(manual(config, speed=0.5 * v_kin, gear=gear), PHYSICS_RATE_HZ)
+    sim = Simulator(manual(config, speed_m_per_s=0.5 * v_kin, gear=gear), PHYSICS_RATE_HZ)
     w_lim = LIMITER_START * max_source_speed_rad_per_s(config)
     while sim.time < 200.0:
         sim.advance(1, 1.0, 0.0, gear, 0.0)
@@ -87,7 +87,7 @@ def sim_kinematic_top(config, gear, v_kin):
 
 def sim_balance(config, gear, v_start):
     """WOT in ``gear`` for 200 s from ``v_start``: the speed the simulator settles at."""
-    sim = Simulator(manual(config, speed=v_start, gear=gear), PHYSICS_RATE_HZ)
+    sim = Simulator(manual(config, speed_m_per_s=v_start, gear=gear), PHYSICS_RATE_HZ)
     sim.advance(int(200.0 * PHYSICS_RATE_HZ), 1.0, 0.0, gear, 0.0)
     st = sim.state
     assert abs(st.acceleration) < 1e-3, 'not settled'
@@ -134,7 +134,7 @@ def test_adhesion_limited_grade_is_bracketed_by_the_simulator():
     best = gradeability(config, 1)
     assert best.limit == 'adhesion'
     v0 = best.speed_m_per_s
-    sim_cfg = manual(config, speed=v0, gear=1)
+    sim_cfg = manual(config, speed_m_per_s=v0, gear=1)
 
     def best_speed_gain(grade):
         gains = []

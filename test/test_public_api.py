@@ -58,7 +58,7 @@ def test_load_config_by_shipped_name_or_path():
     by_name = vl.load_config('sedan')
     assert by_name == vl.load_config('sedan.yaml') == vl.load_config(ROOT / 'config/sedan.yaml')
     assert isinstance(by_name, vl.VehicleConfig)
-    assert by_name.vehicle.mass == 1400.0   # the README's table: a 1400 kg sedan
+    assert by_name.vehicle.mass_kg == 1400.0   # the README's table: a 1400 kg sedan
 
 
 def test_load_config_unknown_name_lists_the_shipped_ones():
@@ -72,8 +72,8 @@ def test_load_config_unknown_name_lists_the_shipped_ones():
 def test_config_from_flat_validates_like_a_params_file():
     base = vl.load_config('sedan')
     heavier = vl.config_from_flat({'vehicle.mass': 1800.0}, base=base)
-    assert heavier.vehicle.mass == 1800.0 and heavier.gearbox == base.gearbox
-    assert vl.config_from_flat({}).vehicle.mass == 1500.0   # the package default
+    assert heavier.vehicle.mass_kg == 1800.0 and heavier.gearbox == base.gearbox
+    assert vl.config_from_flat({}).vehicle.mass_kg == 1500.0   # the package default
     with pytest.raises(vl.ConfigError, match=r'vehicle.mass = -1.0 is invalid: allowed >= 1'):
         vl.config_from_flat({'vehicle.mass': -1.0})
 
@@ -172,11 +172,12 @@ def test_fit_coastdown_from_runs_and_from_a_bag(tmp_path):
     pedals = {'time_s': times, 'throttle': throttle, 'gear': gear}
     bag = tmp_path / 'coast_bag'
     write_result_bag(bag, vl.simulate(config, pedals, output_rate_hz=10.0),
-                     metadata={'mass_kg': config.vehicle.mass,
-                               'wheel_radius_m': config.vehicle.wheel_radius},
+                     metadata={'mass_kg': config.vehicle.mass_kg,
+                               'wheel_radius_m': config.vehicle.wheel_radius_m},
                      metadata_topic='/coastdown/metadata')
     fit = vl.fit_coastdown(bag)
-    f0 = config.rolling_resistance.f0 * config.vehicle.mass * config.environment.gravity
+    f0 = config.rolling_resistance.f0 * config.vehicle.mass_kg \
+        * config.environment.gravity_m_per_s2
     assert fit.runs == 2
     assert fit.f0_n == pytest.approx(f0, rel=0.01)
     assert fit.c_n_s2_per_m2 == pytest.approx(config.aero_coefficient, rel=0.01)

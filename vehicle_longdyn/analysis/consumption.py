@@ -187,7 +187,7 @@ def steady_speed_consumption(config, speeds_km_per_h=STEADY_SPEEDS_KM_PER_H):
                                                max_source_speed_rad_per_s,
                                                min_source_speed_rad_per_s, road_load_n,
                                                wot_torque_nm)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     w_lo, w_hi = min_source_speed_rad_per_s(config), max_source_speed_rad_per_s(config)
     electric = config.powertrain_type == 'electric'
     out = []

@@ -55,7 +55,7 @@ def engaged_min_speed_rad_per_s(config: VehicleConfig) -> float:
 def kinematic_speed_m_per_s(config: VehicleConfig, gear: int) -> float:
     """Vehicle speed at the engine (motor) speed limit in ``gear``: ``r w_max / n`` (3.47)."""
     gear = _check_gear(config, gear)
-    return config.vehicle.wheel_radius * max_source_speed_rad_per_s(config) \
+    return config.vehicle.wheel_radius_m * max_source_speed_rad_per_s(config) \
         / config.overall_ratio(gear)
 
 
@@ -63,7 +63,7 @@ def engine_speed_rad_per_s(config: VehicleConfig, gear: int, speed_m_per_s):
     """Engine speed with the clutch engaged, ``w_e = n v / r`` (3.47), rad/s."""
     gear = _check_gear(config, gear)
     return config.overall_ratio(gear) * np.asarray(speed_m_per_s, dtype=float) \
-        / config.vehicle.wheel_radius
+        / config.vehicle.wheel_radius_m
 
 
 def tractive_force_n(config: VehicleConfig, gear: int, speed_m_per_s):
@@ -75,7 +75,7 @@ def tractive_force_n(config: VehicleConfig, gear: int, speed_m_per_s):
     The torque is the simulator's :func:`~vehicle_longdyn.physics.model.wot_torque_nm`.
     """
     gear = _check_gear(config, gear)
-    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius
+    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius_m
     omega = np.maximum(n * np.asarray(speed_m_per_s, dtype=float) / r,
                        engaged_min_speed_rad_per_s(config))
     torque = np.asarray(wot_torque_nm(config, omega), dtype=float)
@@ -114,13 +114,13 @@ class _Curves:
         self.torque = np.asarray(wot_torque_nm(config, self.omega), dtype=float)
         self.w_max = w_max
         self.w_min = engaged_min_speed_rad_per_s(config)
-        self.r = config.vehicle.wheel_radius
+        self.r = config.vehicle.wheel_radius_m
         if config.road_load.mode == 'coefficients':   # rolling coefficients of F0, F1
-            weight = config.vehicle.mass * config.environment.gravity
+            weight = config.vehicle.mass_kg * config.environment.gravity_m_per_s2
             self.f0 = config.road_load_f0_n / weight
             self.f1 = config.road_load_f1_n_per_m_per_s / weight
         else:
-            self.f0, self.f1 = config.rolling_resistance.f0, config.rolling_resistance.f1
+            self.f0, self.f1 = config.rolling_resistance.f0, config.rolling_resistance.f1_s_per_m
         self.drag = [config.driveline_drag(g) for g in range(1, config.n_gears + 1)]
         self._road_load = road_load_function(config, grade)
         self._aero = road_load_function(config, 0.0, terms=('aero',))
@@ -182,10 +182,10 @@ def equivalent_mass(config: VehicleConfig, gear: int) -> EquivalentMass:
     """
     if gear != 0:
         _check_gear(config, gear)
-    m, r = config.vehicle.mass, config.vehicle.wheel_radius
-    i_w = config.wheels.front_axle_inertia + config.wheels.rear_axle_inertia
+    m, r = config.vehicle.mass_kg, config.vehicle.wheel_radius_m
+    i_w = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
     n_f = config.gearbox.final_drive
-    m_eq = m + i_w / r ** 2 + config.gearbox.output_inertia * n_f ** 2 / r ** 2     # (3.131)
+    m_eq = m + i_w / r ** 2 + config.gearbox.output_inertia_kg_m2 * n_f ** 2 / r ** 2     # (3.131)
     if gear:
         m_eq += source_inertia_kg_m2(config) * config.overall_ratio(gear) ** 2 / r ** 2  # (3.132)
     return EquivalentMass(gear=int(gear), mass_kg=m, equivalent_mass_kg=m_eq, ratio=m_eq / m)
@@ -247,7 +247,7 @@ def balance_point(config: VehicleConfig, gear: int, grade: float = 0.0) -> GearL
         return tractive_force_n(config, gear, v) - curves.road_load(v)
 
     n = config.overall_ratio(gear)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     if surplus(v_lim) > 0.0:
         return GearLimit(gear, v_kin, 'kinematic', v_kin, None, n * v_kin / r, grade)
     speeds = np.linspace(0.0, v_lim, 801)[1:]
@@ -289,13 +289,14 @@ def balance_point_quadratic(config: VehicleConfig, gear: int,
                          'engine.wot_torque_poly of degree <= 2 and engine.part_throttle '
                          f'linear; got {config.powertrain_type}, '
                          f'{list(eng.wot_torque_poly) or "a table"}, {eng.part_throttle}')
-    if config.environment.wind_speed != 0.0:
-        raise ValueError(f'environment.wind_speed = {config.environment.wind_speed!r}: the '
+    if config.environment.wind_speed_m_per_s != 0.0:
+        raise ValueError(f'environment.wind_speed = {config.environment.wind_speed_m_per_s!r}: '
+                         f'the '
                          'closed form needs still air (0 m/s)')
     k0, k1, k2 = (list(reversed(eng.wot_torque_poly)) + [0.0, 0.0])[:3]
-    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius
+    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius_m
     eta = config.gear_efficiency(gear)
-    m, g = config.vehicle.mass, config.environment.gravity
+    m, g = config.vehicle.mass_kg, config.environment.gravity_m_per_s2
     theta = math.atan(grade)
     kappa = n / r / RPM_TO_RAD_PER_S
     a = eta * n * k2 * kappa ** 2 / r - config.road_load_f2_n_per_m2_per_s2
@@ -354,7 +355,7 @@ def max_grade(config: VehicleConfig, gear: int, speed_m_per_s: float) -> float:
 
 def _grade_at(curves: _Curves, gear: int, v: float) -> float:
     cfg = curves.config
-    m, g = cfg.vehicle.mass, cfg.environment.gravity
+    m, g = cfg.vehicle.mass_kg, cfg.environment.gravity_m_per_s2
     f_excess = curves.force(gear, v) - curves.aero(v)                   # F_T - F_A (3.140)
     f_r = curves.f0 + curves.f1 * v
     x = f_excess / (m * g * math.sqrt(1.0 + f_r * f_r))
@@ -375,8 +376,9 @@ def adhesion_grade(config: VehicleConfig, speed_m_per_s: float = 0.0) -> float:
     if math.isinf(axle_peak_force_n(config, 'front', 1e3)):
         return math.inf          # the rigid tyre: no adhesion limit
     veh = config.vehicle
-    m, g = veh.mass, config.environment.gravity
-    transfer = veh.cg_height / veh.wheelbase if veh.wheelbase > 0.0 and veh.cg_height > 0.0 \
+    m, g = veh.mass_kg, config.environment.gravity_m_per_s2
+    transfer = veh.cg_height_m \
+        / veh.wheelbase_m if veh.wheelbase_m > 0.0 and veh.cg_height_m > 0.0 \
         else 0.0
     curves = _Curves(config, 0.0)
     v = float(speed_m_per_s)
@@ -412,7 +414,7 @@ def gradeability(config: VehicleConfig, gear: int) -> GearGrade:
     """
     gear = _check_gear(config, gear)
     curves = _Curves(config, 0.0)
-    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius
+    n, r = config.overall_ratio(gear), config.vehicle.wheel_radius_m
     v_lo = curves.w_min * r / n
     v_hi = LIMITER_START * kinematic_speed_m_per_s(config, gear)
     speeds = np.linspace(v_lo, v_hi, 401)
@@ -495,7 +497,7 @@ def optimal_shift_points(config: VehicleConfig) -> Tuple[ShiftPoint, ...]:
     gear i can reach count (up to its balance point).
     """
     curves = _Curves(config, 0.0)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     out = []
     for gear in range(1, config.n_gears):
         m_lo = equivalent_mass(config, gear).equivalent_mass_kg
@@ -585,7 +587,7 @@ def wot_run(config: VehicleConfig, *, target_speed_m_per_s: float = SPEED_100_KM
     if len(shift_speeds) != n_gears - 1:
         raise ValueError(f'shift_speeds_m_per_s has {len(shift_speeds)} values: allowed '
                          f'{n_gears - 1} (one per upshift)')
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     m_neutral = equivalent_mass(config, 0).equivalent_mass_kg
     t_end = 120.0 if duration_s is None else float(duration_s)
 
@@ -683,7 +685,7 @@ def shift_speed_sweep(config: VehicleConfig, engine_fractions=None, *,
     if engine_fractions is None:
         engine_fractions = np.linspace(0.4, 1.0, 25)
     w_top = LIMITER_START * max_source_speed_rad_per_s(config)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
     times = []
     for frac in engine_fractions:
         shifts = [frac * w_top * r / config.overall_ratio(g) for g in range(1, config.n_gears)]
@@ -848,5 +850,5 @@ def performance_report(config: VehicleConfig) -> PerformanceReport:
     from vehicle_longdyn.analysis.consumption import steady_speed_consumption
     return PerformanceReport(top.max_speed_m_per_s, top.gear, run.time_to_target_s,
                              run.distance_to_target_m, gears, shifts, run,
-                             mass_kg=config.vehicle.mass,
+                             mass_kg=config.vehicle.mass_kg,
                              steady_consumption=tuple(steady_speed_consumption(config)))

@@ -68,7 +68,7 @@ def format_report(name: str, config, report) -> str:
     """Format the readable report (a few aligned tables); ``--json`` holds every figure."""
     from vehicle_longdyn.analysis.performance import PERFORMANCE_MODEL
     lines = [f'performance of {name} ({config.powertrain_type}, {config.n_gears} gear'
-             f'{"s" if config.n_gears != 1 else ""}, {config.vehicle.mass:g} kg)', '']
+             f'{"s" if config.n_gears != 1 else ""}, {config.vehicle.mass_kg:g} kg)', '']
     lines.append('gear  max speed        limit      max grade            at speed   m_eq/m  '
                  'best upshift')
     shifts = {s.from_gear: s for s in report.shift_points}
@@ -85,7 +85,7 @@ def format_report(name: str, config, report) -> str:
         lines.append(f'{g.gear:>4}  {g.max_speed_m_per_s * M_PER_S_TO_KM_PER_H:6.1f} km/h  '
                      f'{g.limit:<9}  {g.max_grade * 100:7.1f} % {g.grade_limit:<9}  '
                      f'{g.max_grade_speed_m_per_s * M_PER_S_TO_KM_PER_H:5.1f} km/h  '
-                     f'{g.equivalent_mass_kg / config.vehicle.mass:6.3f}  {up}')
+                     f'{g.equivalent_mass_kg / config.vehicle.mass_kg:6.3f}  {up}')
     lines += ['',
               f'top speed        {report.top_speed_m_per_s * M_PER_S_TO_KM_PER_H:.1f} km/h '
               f'({report.top_speed_m_per_s:.2f} m/s) in gear {report.top_speed_gear}',

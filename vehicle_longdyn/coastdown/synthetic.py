@@ -17,7 +17,7 @@ from vehicle_longdyn.coastdown.segments import CoastRun
 from vehicle_longdyn.physics.params import Environment
 from vehicle_longdyn.physics.road_load import road_load_terms
 
-GRAVITY_M_PER_S2 = Environment().gravity   # the package's one default gravity
+GRAVITY_M_PER_S2 = Environment().gravity_m_per_s2   # the package's one default gravity
 
 
 @dataclass(frozen=True)

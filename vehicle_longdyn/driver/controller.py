@@ -178,8 +178,8 @@ class Driver:
         self.config = config
         self.params = params
         veh = config.vehicle
-        self.r = veh.wheel_radius
-        self.mass = veh.mass
+        self.r = veh.wheel_radius_m
+        self.mass = veh.mass_kg
         self.manual = config.gearbox.mode == 'manual'
         self.n_gears = config.n_gears
         self.ratios = np.array([config.overall_ratio(g) for g in range(1, self.n_gears + 1)])
@@ -193,9 +193,9 @@ class Driver:
                           1.05 * self.launch_rad_per_s)
         self.w_up_min = max(params.upshift_min_rpm * RPM_TO_RAD_PER_S, self.w_down * 1.1)
         self.w_up_max = min(config.gearbox.upshift_rpm * RPM_TO_RAD_PER_S, 0.97 * self.w_max)
-        self.brake_max_nm = config.brakes.max_torque
-        j_wheels = config.wheels.front_axle_inertia + config.wheels.rear_axle_inertia
-        j_out = config.gearbox.output_inertia * config.gearbox.final_drive ** 2
+        self.brake_max_nm = config.brakes.max_torque_nm
+        j_wheels = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
+        j_out = config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2
         self.m_neutral = self.mass + (j_wheels + j_out) / self.r ** 2          # (3.172)
         # tables: engine torque over (speed, throttle); WOT; road load over speed
         self.w_grid = np.linspace(0.0, self.w_max, 131)
@@ -431,7 +431,7 @@ class Driver:
         w_eng = np.zeros(n_ctrl + 1)
         g_eng = np.zeros(n_ctrl + 1, dtype=np.int64)
         state = self.initial_state(sim.state.gear)
-        mass_g = self.mass * self.config.environment.gravity
+        mass_g = self.mass * self.config.environment.gravity_m_per_s2
         grade_force = mass_g * math.sin(math.atan(road_grade))
         for k in range(n_ctrl + 1):
             st = sim.state

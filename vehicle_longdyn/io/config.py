@@ -56,6 +56,27 @@ def parameter_specs() -> Iterator[Tuple[str, Any, dict]]:
         yield name, value, dict(f.metadata)
 
 
+_WOT_FIELDS = frozenset({'wot_torque_poly', 'wot_speeds_rpm', 'wot_torques_nm'})
+_FIELDS = None
+
+
+def _field_of(name: str) -> Tuple[str, str]:
+    """Dotted parameter name -> (group attribute of VehicleConfig, field name).
+
+    ``vehicle.mass`` -> ``('vehicle', 'mass_kg')``: the Python attributes carry their unit,
+    the parameter names do not (``spec(..., key=...)``).
+    """
+    global _FIELDS
+    if _FIELDS is None:
+        config = VehicleConfig()
+        _FIELDS = {}
+        for group in ('simulation',) + VehicleConfig.GROUPS:
+            obj = getattr(config, group)
+            for f in dataclasses.fields(obj):
+                _FIELDS[obj.parameter_name(f.name)] = (group, f.name)
+    return _FIELDS[name]
+
+
 def _named_fields(config: VehicleConfig):
     """(dotted name, dataclass field, value) of every group field, in file order."""
     for group in ('simulation',) + VehicleConfig.GROUPS:
@@ -130,18 +151,16 @@ def config_from_flat(flat: Dict[str, Any], base: VehicleConfig | None = None) ->
         if name == 'powertrain.type':
             ptype = value
             continue
-        group, _, key = name.rpartition('.')
-        groups.setdefault(group or 'simulation', {})[key] = value
+        group, attr = _field_of(name)
+        groups.setdefault(group, {})[attr] = value
     try:
         kwargs = {}
         for group in ('simulation',) + VehicleConfig.GROUPS:
             current = getattr(base, group)
-            if group == 'engine' and groups.get('engine', {}).keys() & {
-                    'wot_torque_poly', 'wot_speeds_rpm', 'wot_torques'}:
+            if group == 'engine' and groups.get('engine', {}).keys() & _WOT_FIELDS:
                 # A WOT curve in the file replaces the default one as a whole.
                 fresh = {f.name: getattr(base.engine, f.name)
-                         for f in dataclasses.fields(base.engine)
-                         if f.name not in ('wot_torque_poly', 'wot_speeds_rpm', 'wot_torques')}
+                         for f in dataclasses.fields(base.engine) if f.name not in _WOT_FIELDS}
                 fresh.update(groups['engine'])
                 kwargs[group] = type(base.engine)(**fresh)
                 continue

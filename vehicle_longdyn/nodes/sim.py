@@ -394,7 +394,7 @@ class SimNode(Node):
         self._throttle_fresh = False
         response.success = True
         response.message = (f'vehicle reset to its initial state (speed '
-                            f'{self._config.initial.speed:g} m/s, gear '
+                            f'{self._config.initial.speed_m_per_s:g} m/s, gear '
                             f'{self._config.initial.gear}); inputs cleared')
         self.get_logger().info(response.message)
         return response

@@ -50,7 +50,7 @@ def source_parameters(config):
     """(group name, dead time s, time constant s) of the configured torque source."""
     group = source_of(config).PARAMETER_GROUP
     values = getattr(config, group)
-    return group, values.torque_dead_time, values.torque_time_constant
+    return group, values.torque_dead_time_s, values.torque_time_constant_s
 
 
 def pack(config, p, tab):
@@ -58,11 +58,11 @@ def pack(config, p, tab):
     brk = config.brakes
     p[SRC_DEAD] = dead
     p[SRC_TAU] = tau
-    p[BRAKE_DEAD] = brk.dead_time
-    p[BRAKE_TAU] = brk.time_constant
-    p[BRAKE_RATE] = brk.torque_rate_limit
-    p[ACTIVE] = 1.0 if max(dead, tau, brk.dead_time, brk.time_constant,
-                           brk.torque_rate_limit) > 0.0 else 0.0
+    p[BRAKE_DEAD] = brk.dead_time_s
+    p[BRAKE_TAU] = brk.time_constant_s
+    p[BRAKE_RATE] = brk.torque_rate_limit_nm_per_s
+    p[ACTIVE] = 1.0 if max(dead, tau, brk.dead_time_s, brk.time_constant_s,
+                           brk.torque_rate_limit_nm_per_s) > 0.0 else 0.0
 
 
 def check_rate(config, physics_rate_hz: float) -> None:
@@ -70,7 +70,7 @@ def check_rate(config, physics_rate_hz: float) -> None:
     group, dead, _ = source_parameters(config)
     limit_steps = DELAY_CAPACITY - 1
     for name, value in ((f'{group}.torque_dead_time', dead),
-                        ('brakes.dead_time', config.brakes.dead_time)):
+                        ('brakes.dead_time', config.brakes.dead_time_s)):
         if delay_steps(value, 1.0 / physics_rate_hz) > limit_steps:
             fail(name, value, f'<= {limit_steps / physics_rate_hz:g} s at physics_rate_hz = '
                               f'{physics_rate_hz:g} (the delay line holds {limit_steps} '

@@ -11,7 +11,7 @@ MAX_TORQUE, FRONT_BIAS = PARAMS.allocate('brakes', 'max_torque', 'front_bias')
 
 
 def pack(config, p, tab):
-    p[MAX_TORQUE] = config.brakes.max_torque
+    p[MAX_TORQUE] = config.brakes.max_torque_nm
     p[FRONT_BIAS] = config.brakes.front_bias
 
 

@@ -34,7 +34,7 @@ def pack(config, p, tab):
     p[DOWNSHIFT] = gb.downshift_rpm * RPM_TO_RAD_PER_S
     p[SHIFT_OFFSET] = len(tab)
     tab.extend(config.shift_time_s(g, g + 1) for g in range(1, max(ng, 2)))
-    p[OUTPUT_INERTIA] = gb.output_inertia
+    p[OUTPUT_INERTIA] = gb.output_inertia_kg_m2
 
 
 @jit

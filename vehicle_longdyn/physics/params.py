@@ -24,14 +24,17 @@ WOT_MIN_STEP_RPM = 1.0                # smallest spacing of the full-load table'
 
 
 def spec(default, lo=None, hi=None, *, unit='', desc='', lo_open=False, hi_open=False,
-         choices=None, runtime=False, length=None):
+         choices=None, runtime=False, length=None, key=None):
     """Declare a parameter field: default, allowed range, unit and description.
 
     ``lo``/``hi`` bound every element of a sequence too. ``length`` is ``None`` (any length
-    >= 1 for tuples), an int, or the name of a rule checked by the dataclass itself.
+    >= 1 for tuples), an int, or the name of a rule checked by the dataclass itself. ``key``
+    is the parameter's name in its group when it differs from the field's: the Python
+    attribute says its unit (``mass_kg``), the params file and the ROS parameter keep the
+    short name (``key='mass'``: ``vehicle.mass``).
     """
     meta = dict(lo=lo, hi=hi, unit=unit, desc=desc, lo_open=lo_open, hi_open=hi_open,
-                choices=choices, runtime=runtime, length=length)
+                choices=choices, runtime=runtime, length=length, key=key)
     if isinstance(default, (list, tuple)):
         return field(default=tuple(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -79,8 +82,9 @@ class ParameterGroup:
 
     Every parameter set of the package (the vehicle's groups, each node's settings) is such a
     dataclass, so one validation and one error format serve them all. The dotted parameter
-    name of a field is ``PREFIX.field`` (``field`` without a prefix), or the entry of
-    ``PARAMETER_NAMES`` (field name -> parameter name) when it has one.
+    name of a field is ``PREFIX.key`` (``key`` without a prefix), ``key`` being the field's
+    ``spec(..., key=...)`` or else its name, or the entry of ``PARAMETER_NAMES`` (field name
+    -> parameter name) when it has one.
     """
 
     PREFIX = ''
@@ -88,10 +92,31 @@ class ParameterGroup:
 
     @classmethod
     def parameter_name(cls, field_name: str) -> str:
-        """Return the dotted parameter name of a field."""
+        """Return the dotted parameter name of a field (``mass_kg`` -> ``vehicle.mass``)."""
         if field_name in cls.PARAMETER_NAMES:
             return cls.PARAMETER_NAMES[field_name]
-        return f'{cls.PREFIX}.{field_name}' if cls.PREFIX else field_name
+        key = cls._keys().get(field_name, field_name)
+        return f'{cls.PREFIX}.{key}' if cls.PREFIX else key
+
+    @classmethod
+    def field_name(cls, parameter_name: str) -> str:
+        """Return the field of a dotted parameter name (``vehicle.mass`` -> ``mass_kg``).
+
+        Raises ``KeyError`` for a name that is not a parameter of this group.
+        """
+        table = cls.__dict__.get('_FIELD_OF')
+        if table is None:
+            table = {cls.parameter_name(f.name): f.name for f in fields(cls)}
+            cls._FIELD_OF = table
+        return table[parameter_name]
+
+    @classmethod
+    def _keys(cls):
+        keys = cls.__dict__.get('_KEYS')
+        if keys is None:
+            keys = {f.name: f.metadata['key'] for f in fields(cls) if f.metadata.get('key')}
+            cls._KEYS = keys
+        return keys
 
     def _validate_fields(self):
         for f in fields(self):
@@ -130,18 +155,21 @@ _Group = ParameterGroup
 @dataclass(frozen=True)
 class Vehicle(ParameterGroup):
     PREFIX = 'vehicle'
-    mass: float = spec(1500.0, 1.0, 1e6, unit='kg', desc='vehicle mass')
-    wheel_radius: float = spec(0.3, 0.05, 3.0, unit='m', desc='tyre rolling radius')
-    wheelbase: float = spec(2.7, 0.0, 20.0, unit='m',
-                            desc='wheelbase (0 = no load transfer)')
-    cg_height: float = spec(0.55, 0.0, 5.0, unit='m',
-                            desc='centre of gravity height (0 = no load transfer)')
+    mass_kg: float = spec(1500.0, 1.0, 1e6, unit='kg', desc='vehicle mass', key='mass')
+    wheel_radius_m: float = spec(0.3, 0.05, 3.0, unit='m', desc='tyre rolling radius',
+                                 key='wheel_radius')
+    wheelbase_m: float = spec(2.7, 0.0, 20.0, unit='m',
+                              desc='wheelbase (0 = no load transfer)', key='wheelbase')
+    cg_height_m: float = spec(0.55, 0.0, 5.0, unit='m',
+                              desc='centre of gravity height (0 = no load transfer)',
+                              key='cg_height')
     front_axle_load_fraction: float = spec(0.6, 0.0, 1.0, unit='',
                                            desc='static share of the weight on the front axle')
     driven_axle: str = spec('front', choices=('front', 'rear', 'all'),
                             desc='driven axle (all = both axles, locked centre)')
     drag_coefficient: float = spec(0.3, 0.0, 3.0, desc='aerodynamic drag coefficient Cd')
-    frontal_area: float = spec(2.2, 0.0, 20.0, unit='m^2', desc='frontal area A')
+    frontal_area_m2: float = spec(2.2, 0.0, 20.0, unit='m^2', desc='frontal area A',
+                                  key='frontal_area')
     tyres_per_axle: Tuple[float, ...] = spec((2.0, 2.0), 1.0, 8.0, length=2,
                                              desc='tyres on the [front, rear] axle (twin rear '
                                                   'tyres: [2, 4]); whole numbers')
@@ -157,31 +185,34 @@ class Vehicle(ParameterGroup):
 class RollingResistance(ParameterGroup):
     PREFIX = 'rolling_resistance'
     f0: float = spec(0.012, 0.0, 0.5, desc='rolling resistance coefficient (3.36)')
-    f1: float = spec(0.0, 0.0, 0.05, unit='s/m', desc='speed-proportional rolling resistance')
+    f1_s_per_m: float = spec(0.0, 0.0, 0.05, unit='s/m',
+                             desc='speed-proportional rolling resistance', key='f1')
 
 
 @dataclass(frozen=True)
 class Environment(ParameterGroup):
     PREFIX = 'environment'
-    air_density: float = spec(0.0, 0.0, 5.0, unit='kg/m^3', runtime=True,
-                              desc='air density (0 = from air_pressure and air_temperature)')
-    air_pressure: float = spec(101325.0, 1000.0, 200000.0, unit='Pa', runtime=True,
-                               desc='ambient pressure')
-    air_temperature: float = spec(288.15, 150.0, 400.0, unit='K', runtime=True,
-                                  desc='ambient temperature')
-    wind_speed: float = spec(0.0, 0.0, 100.0, unit='m/s', runtime=True, desc='wind speed')
+    air_density_kg_per_m3: float = spec(0.0, 0.0, 5.0, unit='kg/m^3', runtime=True,
+                                        desc='air density (0 = from air_pressure and '
+                                             'air_temperature)', key='air_density')
+    air_pressure_pa: float = spec(101325.0, 1000.0, 200000.0, unit='Pa', runtime=True,
+                                  desc='ambient pressure', key='air_pressure')
+    air_temperature_k: float = spec(288.15, 150.0, 400.0, unit='K', runtime=True,
+                                    desc='ambient temperature', key='air_temperature')
+    wind_speed_m_per_s: float = spec(0.0, 0.0, 100.0, unit='m/s', runtime=True, desc='wind speed',
+                                     key='wind_speed')
     wind_direction_deg: float = spec(0.0, -360.0, 360.0, unit='deg', runtime=True,
                                      desc='direction the wind blows towards, relative to travel '
                                           '(0 tail, 180 head)')
-    gravity: float = spec(9.81, 0.0, 30.0, unit='m/s^2', runtime=True,
-                          desc='gravitational acceleration', lo_open=True)
+    gravity_m_per_s2: float = spec(9.81, 0.0, 30.0, unit='m/s^2', runtime=True,
+                                   desc='gravitational acceleration', lo_open=True, key='gravity')
 
     @property
     def rho_kg_per_m3(self) -> float:
         """Air density: given, or ``p / (R T)`` (3.30)."""
-        if self.air_density > 0.0:
-            return self.air_density
-        return self.air_pressure / (GAS_CONSTANT_AIR_J_PER_KG_K * self.air_temperature)
+        if self.air_density_kg_per_m3 > 0.0:
+            return self.air_density_kg_per_m3
+        return self.air_pressure_pa / (GAS_CONSTANT_AIR_J_PER_KG_K * self.air_temperature_k)
 
 
 @dataclass(frozen=True)
@@ -200,36 +231,43 @@ class Engine(ParameterGroup):
     wot_speeds_rpm: Tuple[float, ...] = spec((), 0.0, 30000.0, unit='rpm', length='table',
                                              desc='WOT table speeds (strictly increasing, '
                                                   '>= 1 rpm apart)')
-    wot_torques: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='table',
-                                          desc='WOT table torques (PCHIP interpolated)')
+    wot_torques_nm: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='table',
+                                             desc='WOT table torques (PCHIP interpolated)',
+                                             key='wot_torques')
     idle_rpm: float = spec(800.0, 0.0, 5000.0, unit='rpm', desc='idle speed')
     max_rpm: float = spec(6500.0, 100.0, 30000.0, unit='rpm',
                           desc='maximum speed (rev limiter: no positive torque above)')
     launch_rpm: float = spec(1200.0, 0.0, 10000.0, unit='rpm',
                              desc='engine speed held while the launch clutch slips')
-    inertia: float = spec(0.15, 0.0, 100.0, unit='kg·m^2',
-                          desc='engine, flywheel and clutch inertia')
+    inertia_kg_m2: float = spec(0.15, 0.0, 100.0, unit='kg·m^2',
+                                desc='engine, flywheel and clutch inertia', key='inertia')
     part_throttle: str = spec('linear', choices=('linear', 'mt', 'map'),
                               desc='part-throttle torque model')
     mt_a: float = spec(4.0, -100.0, 100.0, desc='mt part-throttle coefficient A')
-    mt_b: float = spec(0.09, 0.0, 10.0, unit='1/%', desc='mt part-throttle coefficient B')
-    mt_c: float = spec(0.0, -30000.0, 30000.0, unit='rpm', desc='mt coefficient C')
-    mt_d: float = spec(1000.0, 1.0, 1e6, unit='rpm', desc='mt coefficient D')
+    mt_b_per_percent: float = spec(0.09, 0.0, 10.0, unit='1/%',
+                                   desc='mt part-throttle coefficient B', key='mt_b')
+    mt_c_rpm: float = spec(0.0, -30000.0, 30000.0, unit='rpm', desc='mt coefficient C', key='mt_c')
+    mt_d_rpm: float = spec(1000.0, 1.0, 1e6, unit='rpm', desc='mt coefficient D', key='mt_d')
     map_throttles: Tuple[float, ...] = spec((), 0.0, 1.0, length='map',
                                             desc='map throttle breakpoints 0..1, increasing')
     map_speeds_rpm: Tuple[float, ...] = spec((), 0.0, 30000.0, unit='rpm', length='map',
                                              desc='map speed breakpoints, increasing')
-    map_torques: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='map',
-                                          desc='map torques, row-major [throttle][speed], '
-                                               'including closed-throttle motoring')
-    friction_k0: float = spec(10.0, 0.0, 1e4, unit='N·m',
-                              desc='closed-throttle motoring torque, constant part')
-    friction_k1: float = spec(0.03, 0.0, 100.0, unit='N·m·s/rad',
-                              desc='closed-throttle motoring torque, per rad/s')
-    torque_dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
-                                   desc='dead time from throttle to engine torque (0 = none)')
-    torque_time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
-                                       desc='first-order lag of the engine torque (0 = none)')
+    map_torques_nm: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='map',
+                                             desc='map torques, row-major [throttle][speed], '
+                                                  'including closed-throttle motoring',
+                                             key='map_torques')
+    friction_k0_nm: float = spec(10.0, 0.0, 1e4, unit='N·m',
+                                 desc='closed-throttle motoring torque, constant part',
+                                 key='friction_k0')
+    friction_k1_nm_s_per_rad: float = spec(0.03, 0.0, 100.0, unit='N·m·s/rad',
+                                           desc='closed-throttle motoring torque, per rad/s',
+                                           key='friction_k1')
+    torque_dead_time_s: float = spec(0.0, 0.0, 1.0, unit='s',
+                                     desc='dead time from throttle to engine torque (0 = none)',
+                                     key='torque_dead_time')
+    torque_time_constant_s: float = spec(0.0, 0.0, 10.0, unit='s',
+                                         desc='first-order lag of the engine torque (0 = none)',
+                                         key='torque_time_constant')
     fuel_model: str = spec('none', choices=('none', 'bsfc_map', 'willans'),
                            desc='fuel consumption model (none = fuel not computed)')
     fuel_type: str = spec('petrol', choices=('petrol', 'diesel'),
@@ -257,7 +295,7 @@ class Engine(ParameterGroup):
 
     def __post_init__(self):
         self._validate_fields()
-        poly, spd, trq = self.wot_torque_poly, self.wot_speeds_rpm, self.wot_torques
+        poly, spd, trq = self.wot_torque_poly, self.wot_speeds_rpm, self.wot_torques_nm
         if bool(poly) == bool(spd):
             _fail('engine.wot_torque_poly', list(poly),
                   'exactly one of engine.wot_torque_poly or engine.wot_speeds_rpm + '
@@ -285,8 +323,8 @@ class Engine(ParameterGroup):
             if nt < 2 or ns < 2:
                 _fail('engine.map_throttles', list(self.map_throttles),
                       'at least 2 throttles and 2 speeds for part_throttle: map')
-            if len(self.map_torques) != nt * ns:
-                _fail('engine.map_torques', f'{len(self.map_torques)} values',
+            if len(self.map_torques_nm) != nt * ns:
+                _fail('engine.map_torques', f'{len(self.map_torques_nm)} values',
                       f'len(map_throttles) * len(map_speeds_rpm) = {nt * ns} values')
             for name, seq in (('engine.map_throttles', self.map_throttles),
                               ('engine.map_speeds_rpm', self.map_speeds_rpm)):
@@ -306,22 +344,25 @@ class Engine(ParameterGroup):
             return np.polyval(self.wot_torque_poly, rpm)
         from scipy.interpolate import PchipInterpolator
         x = np.clip(rpm, self.wot_speeds_rpm[0], self.wot_speeds_rpm[-1])
-        return PchipInterpolator(self.wot_speeds_rpm, self.wot_torques)(x)
+        return PchipInterpolator(self.wot_speeds_rpm, self.wot_torques_nm)(x)
 
 
 @dataclass(frozen=True)
 class Motor(ParameterGroup):
     PREFIX = 'motor'
-    max_torque: float = spec(300.0, 0.0, 1e5, unit='N·m', lo_open=True,
-                             desc='constant-torque limit up to base speed')
-    max_power: float = spec(150000.0, 1.0, 5e6, unit='W',
-                            desc='constant-power limit above base speed')
+    max_torque_nm: float = spec(300.0, 0.0, 1e5, unit='N·m', lo_open=True,
+                                desc='constant-torque limit up to base speed', key='max_torque')
+    max_power_w: float = spec(150000.0, 1.0, 5e6, unit='W',
+                              desc='constant-power limit above base speed', key='max_power')
     max_rpm: float = spec(12000.0, 100.0, 50000.0, unit='rpm', desc='maximum motor speed')
-    inertia: float = spec(0.05, 0.0, 100.0, unit='kg·m^2', desc='rotor inertia')
-    torque_dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
-                                   desc='dead time from the pedals to motor torque (0 = none)')
-    torque_time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
-                                       desc='first-order lag of the motor torque (0 = none)')
+    inertia_kg_m2: float = spec(0.05, 0.0, 100.0, unit='kg·m^2', desc='rotor inertia',
+                                key='inertia')
+    torque_dead_time_s: float = spec(0.0, 0.0, 1.0, unit='s',
+                                     desc='dead time from the pedals to motor torque (0 = none)',
+                                     key='torque_dead_time')
+    torque_time_constant_s: float = spec(0.0, 0.0, 10.0, unit='s',
+                                         desc='first-order lag of the motor torque (0 = none)',
+                                         key='torque_time_constant')
     regen: bool = spec(True, desc='regenerative braking with the brake pedal')
     regen_blending: str = spec('pedal', choices=('pedal', 'series'),
                                desc='regenerative torque: pedal = the brake pedal share of the '
@@ -352,7 +393,7 @@ class Motor(ParameterGroup):
         if self.loss_model == 'map':
             from vehicle_longdyn.physics.maps import check_efficiency_map
             check_efficiency_map(self.efficiency_speeds_rpm, self.efficiency_torques_nm,
-                                 self.efficiency, self.max_torque, self.max_rpm, self.regen)
+                                 self.efficiency, self.max_torque_nm, self.max_rpm, self.regen)
 
 
 @dataclass(frozen=True)
@@ -364,19 +405,21 @@ class Gearbox(ParameterGroup):
     mode: str = spec('manual', choices=('manual', 'auto'), desc='gear selection')
     upshift_rpm: float = spec(5500.0, 0.0, 30000.0, unit='rpm', desc='auto upshift speed')
     downshift_rpm: float = spec(1500.0, 0.0, 30000.0, unit='rpm', desc='auto downshift speed')
-    shift_time: Tuple[float, ...] = spec((0.3,), 0.0, 10.0, unit='s', length='shifts',
-                                         desc='torque interruption per shift: one value, or '
-                                              'one per upshift (1-2, 2-3, ...)')
-    output_inertia: float = spec(0.05, 0.0, 100.0, unit='kg·m^2',
-                                 desc='gearbox output / propshaft inertia I_g')
+    shift_time_s: Tuple[float, ...] = spec((0.3,), 0.0, 10.0, unit='s', length='shifts',
+                                           desc='torque interruption per shift: one value, or '
+                                                'one per upshift (1-2, 2-3, ...)',
+                                           key='shift_time')
+    output_inertia_kg_m2: float = spec(0.05, 0.0, 100.0, unit='kg·m^2',
+                                       desc='gearbox output / propshaft inertia I_g',
+                                       key='output_inertia')
 
     def __post_init__(self):
         self._validate_fields()
         n = len(self.ratios)
         if n < 1:
             _fail('gearbox.ratios', [], 'at least one ratio')
-        if len(self.shift_time) not in (1, max(n - 1, 1)):
-            _fail('gearbox.shift_time', list(self.shift_time),
+        if len(self.shift_time_s) not in (1, max(n - 1, 1)):
+            _fail('gearbox.shift_time', list(self.shift_time_s),
                   f'one value or {n - 1} values (one per upshift)')
         if self.mode == 'auto' and self.downshift_rpm >= self.upshift_rpm:
             _fail('gearbox.downshift_rpm', self.downshift_rpm,
@@ -396,32 +439,40 @@ class Driveline(ParameterGroup):
     efficiency_reverse: float = spec(0.9, 0.01, 1.0,
                                      desc="overall efficiency eta' when the wheels drive the "
                                           'engine (3.197)')
-    gearbox_drag_torque: Tuple[float, ...] = spec((0.0,), 0.0, 1000.0, unit='N·m',
-                                                  length='gears',
-                                                  desc='gearbox loss torque T_0 at its input '
-                                                       '(bearings, seals), one or per gear')
-    gearbox_viscous_coefficient: Tuple[float, ...] = spec(
+    gearbox_drag_torque_nm: Tuple[float, ...] = spec((0.0,), 0.0, 1000.0, unit='N·m',
+                                                     length='gears',
+                                                     desc='gearbox loss torque T_0 at its input '
+                                                          '(bearings, seals), one or per gear',
+                                                     key='gearbox_drag_torque')
+    gearbox_viscous_coefficient_nm_s_per_rad: Tuple[float, ...] = spec(
         (0.0,), 0.0, 10.0, unit='N·m·s/rad', length='gears',
-        desc='gearbox loss torque per input speed k_w (churning), one or per gear')
-    final_drive_drag_torque: float = spec(0.0, 0.0, 1000.0, unit='N·m',
-                                          desc='final drive loss torque T_0 at its input')
-    final_drive_viscous_coefficient: float = spec(0.0, 0.0, 10.0, unit='N·m·s/rad',
-                                                  desc='final drive loss torque per input '
-                                                       'speed k_w')
-    other_drag_torque: float = spec(0.0, 0.0, 1000.0, unit='N·m',
-                                    desc='other driveline loss torque T_0 at the wheels')
-    other_viscous_coefficient: float = spec(0.0, 0.0, 10.0, unit='N·m·s/rad',
-                                            desc='other driveline loss torque per wheel '
-                                                 'speed k_w')
+        desc='gearbox loss torque per input speed k_w (churning), one or per gear',
+        key='gearbox_viscous_coefficient')
+    final_drive_drag_torque_nm: float = spec(0.0, 0.0, 1000.0, unit='N·m',
+                                             desc='final drive loss torque T_0 at its input',
+                                             key='final_drive_drag_torque')
+    final_drive_viscous_coefficient_nm_s_per_rad: float = spec(
+        0.0, 0.0, 10.0, unit='N·m·s/rad', desc='final drive loss torque per input speed k_w',
+        key='final_drive_viscous_coefficient')
+    other_drag_torque_nm: float = spec(0.0, 0.0, 1000.0, unit='N·m',
+                                       desc='other driveline loss torque T_0 at the wheels',
+                                       key='other_drag_torque')
+    other_viscous_coefficient_nm_s_per_rad: float = spec(0.0, 0.0, 10.0, unit='N·m·s/rad',
+                                                         desc='other driveline loss torque per '
+                                                              'wheel '
+                                                              'speed k_w',
+                                                         key='other_viscous_coefficient')
 
 
 @dataclass(frozen=True)
 class Wheels(ParameterGroup):
     PREFIX = 'wheels'
-    front_axle_inertia: float = spec(1.6, 0.0, 1000.0, unit='kg·m^2',
-                                     desc='front axle with both wheels')
-    rear_axle_inertia: float = spec(1.6, 0.0, 1000.0, unit='kg·m^2',
-                                    desc='rear axle with both wheels')
+    front_axle_inertia_kg_m2: float = spec(1.6, 0.0, 1000.0, unit='kg·m^2',
+                                           desc='front axle with both wheels',
+                                           key='front_axle_inertia')
+    rear_axle_inertia_kg_m2: float = spec(1.6, 0.0, 1000.0, unit='kg·m^2',
+                                          desc='rear axle with both wheels',
+                                          key='rear_axle_inertia')
 
 
 @dataclass(frozen=True)
@@ -445,23 +496,28 @@ class Tyre(ParameterGroup):
     brush_slip_stiffness: float = spec(30.0, 1.0, 200.0,
                                        desc='brush model slip stiffness per unit normal load '
                                             '(C_x = value x Fz per tyre)')
-    relaxation_length: float = spec(0.1, 0.0, 5.0, unit='m',
-                                    desc='longitudinal relaxation length (0 = none)')
+    relaxation_length_m: float = spec(0.1, 0.0, 5.0, unit='m',
+                                      desc='longitudinal relaxation length (0 = none)',
+                                      key='relaxation_length')
 
 
 @dataclass(frozen=True)
 class Brakes(ParameterGroup):
     PREFIX = 'brakes'
-    max_torque: float = spec(6000.0, 0.0, 1e6, unit='N·m',
-                             desc='total brake torque of all wheels at full pedal')
+    max_torque_nm: float = spec(6000.0, 0.0, 1e6, unit='N·m',
+                                desc='total brake torque of all wheels at full pedal',
+                                key='max_torque')
     front_bias: float = spec(0.65, 0.0, 1.0, desc='front share of the brake torque')
-    dead_time: float = spec(0.0, 0.0, 1.0, unit='s',
-                            desc='dead time from brake pedal to brake torque (0 = none)')
-    time_constant: float = spec(0.0, 0.0, 10.0, unit='s',
-                                desc='first-order lag of the brake torque (0 = none)')
-    torque_rate_limit: float = spec(0.0, 0.0, 1e7, unit='N·m/s',
-                                    desc='largest rate of change of the total brake torque '
-                                         '(0 = no limit)')
+    dead_time_s: float = spec(0.0, 0.0, 1.0, unit='s',
+                              desc='dead time from brake pedal to brake torque (0 = none)',
+                              key='dead_time')
+    time_constant_s: float = spec(0.0, 0.0, 10.0, unit='s',
+                                  desc='first-order lag of the brake torque (0 = none)',
+                                  key='time_constant')
+    torque_rate_limit_nm_per_s: float = spec(0.0, 0.0, 1e7, unit='N·m/s',
+                                             desc='largest rate of change of the total brake '
+                                                  'torque '
+                                                  '(0 = no limit)', key='torque_rate_limit')
 
 
 @dataclass(frozen=True)
@@ -528,7 +584,7 @@ class Battery(ParameterGroup):
 @dataclass(frozen=True)
 class Initial(ParameterGroup):
     PREFIX = 'initial'
-    speed: float = spec(0.0, 0.0, 150.0, unit='m/s', desc='initial speed')
+    speed_m_per_s: float = spec(0.0, 0.0, 150.0, unit='m/s', desc='initial speed', key='speed')
     gear: int = spec(0, 0, 50, desc='initial gear (0 = neutral)')
 
 
@@ -552,7 +608,7 @@ class VehicleConfig:
     environment: Environment = field(default_factory=Environment)
     road: Road = field(default_factory=Road)
     engine: Engine = field(default_factory=lambda: Engine(
-        wot_speeds_rpm=(1000.0, 3000.0, 6000.0), wot_torques=(150.0, 200.0, 160.0)))
+        wot_speeds_rpm=(1000.0, 3000.0, 6000.0), wot_torques_nm=(150.0, 200.0, 160.0)))
     motor: Motor = field(default_factory=Motor)
     gearbox: Gearbox = field(default_factory=Gearbox)
     driveline: Driveline = field(default_factory=Driveline)
@@ -573,10 +629,12 @@ class VehicleConfig:
         if self.powertrain_type not in sources.NAMES:
             _fail('powertrain.type', self.powertrain_type, 'one of ' + ' | '.join(sources.NAMES))
         n = len(self.gearbox.ratios)
-        for name in ('efficiency_gearbox', 'gearbox_drag_torque', 'gearbox_viscous_coefficient'):
+        for name in ('efficiency_gearbox', 'gearbox_drag_torque_nm',
+                     'gearbox_viscous_coefficient_nm_s_per_rad'):
             values = getattr(self.driveline, name)
             if len(values) not in (1, n):
-                _fail(f'driveline.{name}', list(values), f'one value or {n} values (one per gear)')
+                _fail(Driveline.parameter_name(name), list(values),
+                      f'one value or {n} values (one per gear)')
         if self.initial.gear > n:
             _fail('initial.gear', self.initial.gear,
                   f'>= 0 and <= {n} (the gearbox has {n} gears)')
@@ -601,10 +659,11 @@ class VehicleConfig:
         def pick(values):
             return values[0] if len(values) == 1 else values[gear - 1]
         n, n_f = self.overall_ratio(gear), self.gearbox.final_drive
-        drag = n * pick(dl.gearbox_drag_torque) + n_f * dl.final_drive_drag_torque \
-            + dl.other_drag_torque
-        viscous = n * n * pick(dl.gearbox_viscous_coefficient) \
-            + n_f * n_f * dl.final_drive_viscous_coefficient + dl.other_viscous_coefficient
+        drag = n * pick(dl.gearbox_drag_torque_nm) + n_f * dl.final_drive_drag_torque_nm \
+            + dl.other_drag_torque_nm
+        viscous = n * n * pick(dl.gearbox_viscous_coefficient_nm_s_per_rad) \
+            + n_f * n_f * dl.final_drive_viscous_coefficient_nm_s_per_rad \
+            + dl.other_viscous_coefficient_nm_s_per_rad
         return drag, viscous
 
     def overall_ratio(self, gear: int) -> float:
@@ -613,7 +672,7 @@ class VehicleConfig:
 
     def shift_time_s(self, from_gear: int, to_gear: int) -> float:
         """Torque interruption of a shift between two forward gears (by the upshift pair)."""
-        times = self.gearbox.shift_time
+        times = self.gearbox.shift_time_s
         if len(times) == 1:
             return times[0]
         low = min(from_gear, to_gear)
@@ -623,21 +682,23 @@ class VehicleConfig:
     def aero_coefficient(self) -> float:
         """c = 1/2 rho Cd A (3.59), N s^2/m^2."""
         return 0.5 * self.environment.rho_kg_per_m3 * self.vehicle.drag_coefficient \
-            * self.vehicle.frontal_area
+            * self.vehicle.frontal_area_m2
 
     @property
     def road_load_f0_n(self) -> float:
         """Constant road-load term on the flat, N: f0 m g, or ``road_load.f0_n``."""
         if self.road_load.mode == 'coefficients':
             return self.road_load.f0_n
-        return self.rolling_resistance.f0 * self.vehicle.mass * self.environment.gravity
+        return self.rolling_resistance.f0 * self.vehicle.mass_kg \
+            * self.environment.gravity_m_per_s2
 
     @property
     def road_load_f1_n_per_m_per_s(self) -> float:
         """Speed-proportional road-load term, N/(m/s): f1 m g, or ``road_load.f1_...``."""
         if self.road_load.mode == 'coefficients':
             return self.road_load.f1_n_per_m_per_s
-        return self.rolling_resistance.f1 * self.vehicle.mass * self.environment.gravity
+        return self.rolling_resistance.f1_s_per_m * self.vehicle.mass_kg \
+            * self.environment.gravity_m_per_s2
 
     @property
     def road_load_f2_n_per_m2_per_s2(self) -> float:

@@ -54,7 +54,7 @@ def total(p, v, grade):
 
 def wind_along_track_m_per_s(environment) -> float:
     """Wind component along the direction of travel, tail wind positive (3.31)."""
-    return environment.wind_speed * math.cos(math.radians(environment.wind_direction_deg))
+    return environment.wind_speed_m_per_s * math.cos(math.radians(environment.wind_direction_deg))
 
 
 def pack(config, p, tab):
@@ -62,7 +62,7 @@ def pack(config, p, tab):
     ``coefficients`` packs the target coefficients ``A = F0``, ``B = F1``, ``c = F2`` instead
     (the same function then gives ``F0 + F1 v + F2 v^2`` on a level road in still air; the
     grade term stays ``m g sin(theta)``)."""
-    m, g = config.vehicle.mass, config.environment.gravity
+    m, g = config.vehicle.mass_kg, config.environment.gravity_m_per_s2
     p[A_N] = config.road_load_f0_n
     p[B_N_S_PER_M] = config.road_load_f1_n_per_m_per_s
     p[C_AERO] = config.road_load_f2_n_per_m2_per_s2

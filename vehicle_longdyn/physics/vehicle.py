@@ -21,16 +21,16 @@ J_MIN = 1e-3      # kg m^2, floor of a wheel group's inertia with a slip tyre mo
 
 def pack(config, p, tab):
     v = config.vehicle
-    p[MASS] = v.mass
-    p[RADIUS] = v.wheel_radius
-    p[WHEELBASE] = v.wheelbase
-    p[CG_HEIGHT] = v.cg_height
+    p[MASS] = v.mass_kg
+    p[RADIUS] = v.wheel_radius_m
+    p[WHEELBASE] = v.wheelbase_m
+    p[CG_HEIGHT] = v.cg_height_m
     p[FRONT_FRACTION] = v.front_axle_load_fraction
     p[DRIVEN] = DRIVEN_CODES[v.driven_axle]
-    p[INERTIA_FRONT] = config.wheels.front_axle_inertia
-    p[INERTIA_REAR] = config.wheels.rear_axle_inertia
+    p[INERTIA_FRONT] = config.wheels.front_axle_inertia_kg_m2
+    p[INERTIA_REAR] = config.wheels.rear_axle_inertia_kg_m2
     p[TYRES_FRONT], p[TYRES_REAR] = v.tyres_per_axle
-    p[SPEED0] = config.initial.speed
+    p[SPEED0] = config.initial.speed_m_per_s
     p[GEAR0] = config.initial.gear
 
 

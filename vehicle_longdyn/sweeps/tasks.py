@@ -159,14 +159,14 @@ def drive_cycle_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> 
 
 def _coast_duration_s(config: VehicleConfig, v0: float, v1: float, grade: float) -> float:
     """An upper bound of the coast time from v0 to v1 (tail wind, downhill), for the run."""
-    m, g = config.vehicle.mass, config.environment.gravity
-    m_eq = m + (config.wheels.front_axle_inertia + config.wheels.rear_axle_inertia
-                + config.gearbox.output_inertia * config.gearbox.final_drive ** 2) \
-        / config.vehicle.wheel_radius ** 2
+    m, g = config.vehicle.mass_kg, config.environment.gravity_m_per_s2
+    m_eq = m + (config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
+                + config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2) \
+        / config.vehicle.wheel_radius_m ** 2
     v = np.linspace(v1, v0, 400)
-    wind = config.environment.wind_speed
+    wind = config.environment.wind_speed_m_per_s
     v_air = np.maximum(v - wind, 0.0)
-    force = (config.road_load_f0_n + config.rolling_resistance.f1 * m * g * v
+    force = (config.road_load_f0_n + config.rolling_resistance.f1_s_per_m * m * g * v
              + config.aero_coefficient * v_air ** 2 - m * g * math.sin(math.atan(abs(grade))))
     if np.any(force <= 0.0):
         raise ValueError(f'coastdown: the vehicle does not slow down from {v0:g} to '
@@ -180,7 +180,8 @@ def coastdown_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Di
     v0, v1 = options['start_speed_m_per_s'], options['end_speed_m_per_s']
     grade, rate = options['grade'], options['rate_hz']
     sd_v, sd_f = options['speed_sigma_m_per_s'], options['force_sigma_n']
-    m, r, g = config.vehicle.mass, config.vehicle.wheel_radius, config.environment.gravity
+    m, r, g = config.vehicle.mass_kg, config.vehicle.wheel_radius_m, \
+        config.environment.gravity_m_per_s2
     duration = 1.2 * _coast_duration_s(config, v0, v1, grade) + 5.0
     rng = np.random.default_rng([int(options['seed']), int(point_id)])
     wind_deg = config.environment.wind_direction_deg
@@ -204,11 +205,12 @@ def coastdown_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Di
                              label=f'virtual run {k + 1}'))
     # the simulator's tractive_force slows only the rotating parts (coastdown.inertia)
     fit = fit_coastdown(runs, mass_kg=m, wheel_radius_m=r, force_signal='rotating')
-    truth = {'f0_n': config.road_load_f0_n, 'f1_n_s_per_m': config.rolling_resistance.f1 * m * g,
+    truth = {'f0_n': config.road_load_f0_n,
+             'f1_n_s_per_m': config.rolling_resistance.f1_s_per_m * m * g,
              'c_n_s2_per_m2': config.aero_coefficient,
-             'rotating_inertia_kg_m2': (config.wheels.front_axle_inertia
-                                        + config.wheels.rear_axle_inertia
-                                        + config.gearbox.output_inertia
+             'rotating_inertia_kg_m2': (config.wheels.front_axle_inertia_kg_m2
+                                        + config.wheels.rear_axle_inertia_kg_m2
+                                        + config.gearbox.output_inertia_kg_m2
                                         * config.gearbox.final_drive ** 2)}    # (3.172)
     inertia = fit.rotating_inertia_kg_m2
 

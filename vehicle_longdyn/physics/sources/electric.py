@@ -22,7 +22,7 @@ MAX_TORQUE, MAX_POWER, REGEN, REGEN_SERIES = PARAMS.allocate(
 
 
 def inertia_kg_m2(config) -> float:
-    return config.motor.inertia
+    return config.motor.inertia_kg_m2
 
 
 def idle_speed_rad_per_s(config) -> float:
@@ -46,14 +46,14 @@ def pack(config, p, tab):
     p[IDLE] = 0.0
     p[MAX_SPEED] = max_speed_rad_per_s(config)
     p[LAUNCH] = 0.0
-    p[INERTIA] = mot.inertia
+    p[INERTIA] = mot.inertia_kg_m2
     p[BLENDS_BRAKE] = 1.0
 
 
 def pack_curves(config, p, tab):
     mot = config.motor
-    p[MAX_TORQUE] = mot.max_torque
-    p[MAX_POWER] = mot.max_power
+    p[MAX_TORQUE] = mot.max_torque_nm
+    p[MAX_POWER] = mot.max_power_w
     p[REGEN] = 1.0 if mot.regen else 0.0
     p[REGEN_SERIES] = 1.0 if mot.regen_blending == 'series' else 0.0
 

@@ -33,7 +33,7 @@ def _pchip_slopes(x, y):
 
 
 def inertia_kg_m2(config) -> float:
-    return config.engine.inertia
+    return config.engine.inertia_kg_m2
 
 
 def idle_speed_rad_per_s(config) -> float:
@@ -53,8 +53,8 @@ def check(config):
     eng = config.engine
     if eng.part_throttle != 'mt':
         return
-    expo = max(abs(eng.mt_c), abs(eng.mt_c - eng.max_rpm)) / eng.mt_d
-    x = max(eng.mt_a, eng.mt_a - 100.0 * eng.mt_b)
+    expo = max(abs(eng.mt_c_rpm), abs(eng.mt_c_rpm - eng.max_rpm)) / eng.mt_d_rpm
+    x = max(eng.mt_a, eng.mt_a - 100.0 * eng.mt_b_per_percent)
     log_factor = expo * (x + math.log1p(math.exp(-x)) if x > 0.0 else math.log1p(math.exp(x)))
     if log_factor > MT_LOG_LIMIT:
         fail('engine.mt_a', eng.mt_a,
@@ -68,7 +68,7 @@ def pack(config, p, tab):
     p[IDLE] = idle_speed_rad_per_s(config)
     p[MAX_SPEED] = max_speed_rad_per_s(config)
     p[LAUNCH] = launch_speed_rad_per_s(config)
-    p[INERTIA] = eng.inertia
+    p[INERTIA] = eng.inertia_kg_m2
 
 
 def pack_curves(config, p, tab):
@@ -81,22 +81,22 @@ def pack_curves(config, p, tab):
         tab.extend(eng.wot_torque_poly)
     else:
         x = np.asarray(eng.wot_speeds_rpm) * RPM_TO_RAD_PER_S
-        y = np.asarray(eng.wot_torques)
+        y = np.asarray(eng.wot_torques_nm)
         p[WOT_KIND] = 1.0
         p[WOT_N] = len(x)
         tab.extend(x)
         tab.extend(y)
         tab.extend(_pchip_slopes(x, y))
     p[PART_THROTTLE] = PART_THROTTLE_CODES[eng.part_throttle]
-    p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b, eng.mt_c, eng.mt_d
+    p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b_per_percent, eng.mt_c_rpm, eng.mt_d_rpm
     p[MAP_OFF] = len(tab)
     p[MAP_NT] = len(eng.map_throttles)
     p[MAP_NS] = len(eng.map_speeds_rpm)
     tab.extend(eng.map_throttles)
     tab.extend(np.asarray(eng.map_speeds_rpm) * RPM_TO_RAD_PER_S)
-    tab.extend(eng.map_torques)
-    p[K0] = eng.friction_k0
-    p[K1] = eng.friction_k1
+    tab.extend(eng.map_torques_nm)
+    p[K0] = eng.friction_k0_nm
+    p[K1] = eng.friction_k1_nm_s_per_rad
 
 
 @jit

@@ -13,4 +13,4 @@ MODEL, FRICTION_SCALE, RELAXATION_LENGTH = PARAMS.allocate(
 
 def pack(config, p, tab):
     p[FRICTION_SCALE] = config.road.friction_scale
-    p[RELAXATION_LENGTH] = config.tyre.relaxation_length
+    p[RELAXATION_LENGTH] = config.tyre.relaxation_length_m

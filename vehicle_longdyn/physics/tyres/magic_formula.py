@@ -67,13 +67,13 @@ def check(config):
     round), BCD > 0 (B = 0 divides by zero) and E <= 1 (the curve folds back).
     """
     t = config.tyre
-    weight = config.vehicle.mass * config.environment.gravity
+    weight = config.vehicle.mass_kg * config.environment.gravity_m_per_s2
     for axle, n in zip(('front', 'rear'), config.vehicle.tyres_per_axle):
         fz_max = weight / n
         fz = np.linspace(fz_max / 4000.0, fz_max, 4000) / 1000.0        # kN
         d = t.mf_a1 * fz * fz + t.mf_a2 * fz
         if np.any(d <= 0.0):
-            fail('vehicle.mass', config.vehicle.mass,
+            fail('vehicle.mass', config.vehicle.mass_kg,
                  f"a {axle}-axle tyre load within the Magic Formula's valid range "
                  f'{_d_range(t)} (here up to {fz_max:.0f} N: the weight on {n:g} tyres)')
         bcd = (t.mf_a3 * fz * fz + t.mf_a4 * fz) * np.exp(-t.mf_a5 * fz)
