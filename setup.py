@@ -37,6 +37,7 @@ setup(
             'sim = vehicle_longdyn.nodes.sim:main',
             'play = vehicle_longdyn.nodes.play:main',
             'coastdown = vehicle_longdyn.nodes.coastdown:main',
+            'cruise = vehicle_longdyn.nodes.cruise:main',
             'replay = vehicle_longdyn.cli.replay:main',
             'cycle = vehicle_longdyn.cli.cycle:main',
             'performance = vehicle_longdyn.cli.performance:main',

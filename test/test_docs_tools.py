@@ -66,6 +66,12 @@ def test_coastdown_parameter_table_is_generated_from_the_settings():
     assert parameter_table_markdown(settings_specs()) in page('coastdown')
 
 
+def test_cruise_parameter_table_is_generated_from_the_settings():
+    from vehicle_longdyn.nodes.cruise import settings_specs
+    from vehicle_longdyn.nodes.help import parameter_table_markdown
+    assert parameter_table_markdown(settings_specs()) in page('cruise')
+
+
 def test_relative_links_of_the_pages_resolve():
     for name in os.listdir(DOCS):
         text = page(name[:-3])

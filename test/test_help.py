@@ -54,7 +54,8 @@ def test_help_exits_0_at_once_and_writes_nothing(name, flag, tmp_path, ros_domai
 
 @pytest.mark.parametrize('name,specs', [
     ('sim', 'vehicle_longdyn.nodes.settings:sim_parameter_specs'),
-    ('coastdown', 'vehicle_longdyn.nodes.coastdown:settings_specs')])
+    ('coastdown', 'vehicle_longdyn.nodes.coastdown:settings_specs'),
+    ('cruise', 'vehicle_longdyn.nodes.cruise:settings_specs')])
 def test_node_help_lists_every_parameter_with_type_default_unit_range(name, specs, tmp_path,
                                                                       ros_domain):
     module, func = specs.split(':')

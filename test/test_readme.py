@@ -36,7 +36,8 @@ CLI_MODULES = {'replay': 'vehicle_longdyn.cli.replay', 'cycle': 'vehicle_longdyn
                'sweep': 'vehicle_longdyn.cli.sweep',
                'play': 'vehicle_longdyn.nodes.play', 'sweep': 'vehicle_longdyn.cli.sweep'}
 NODE_SPECS = {'sim': ('vehicle_longdyn.nodes.settings', 'sim_parameter_specs'),
-              'coastdown': ('vehicle_longdyn.nodes.coastdown', 'settings_specs')}
+              'coastdown': ('vehicle_longdyn.nodes.coastdown', 'settings_specs'),
+              'cruise': ('vehicle_longdyn.nodes.cruise', 'settings_specs')}
 ROS_PARAMETERS = {'use_sim_time'}     # declared by rclpy on every node
 SHELL_WORDS = {'make', 'source', 'cd', 'mkdir', 'git', 'colcon', 'rosdep', 'ros2', 'python',
                'export', 'kill', 'ls', 'dask'}

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Tuple
 
 from vehicle_longdyn.coastdown.procedure import ProcedureSettings
+from vehicle_longdyn.driver.controller import DriverParams
 from vehicle_longdyn.io.parameter_set import ParameterSet
 from vehicle_longdyn.io.sensors import SensorSettings
 from vehicle_longdyn.physics.params import invalid, ParameterGroup, spec
@@ -132,11 +133,76 @@ class CoastdownSettings(ParameterGroup):
                                     ProcedureSettings.__dataclass_fields__})
 
 
+@dataclass(frozen=True)
+class CruiseSettings(ParameterGroup):
+    """Parameters of the ``cruise`` node (read-only: a change needs a restart).
+
+    The vehicle is not among them: the node reads it from the sim's parameters
+    (``sim_node``). The gains and the brake band are those of the driver model
+    (:class:`~vehicle_longdyn.driver.controller.DriverParams`), with its defaults.
+    """
+
+    sim_node: str = spec('sim', desc='the sim node whose parameters describe the vehicle '
+                                     '(read once at start through its parameter services); '
+                                     'relative names resolve in the namespace of this node')
+    sim_timeout_s: float = spec(30.0, 0.1, 3600.0, unit='s',
+                                desc='wall time to wait for the sim node parameter services '
+                                     'before giving up (exit 1)')
+    control_rate_hz: float = spec(10.0, 1.0, 1000.0, unit='Hz',
+                                  desc='control period of the pedals and gear (node clock)')
+    cmd_timeout_s: float = spec(1.0, 0.0, 3600.0, unit='s',
+                                desc='no cmd_speed for this long (node clock) -> release the '
+                                     'throttle and brake to a stop (0 = never)')
+    accel_limit_m_per_s2: float = spec(2.0, 0.1, 10.0, unit='m/s^2',
+                                       desc='the target rises to a higher cmd_speed at this '
+                                            'rate (a step becomes a ramp)')
+    decel_limit_m_per_s2: float = spec(2.0, 0.1, 10.0, unit='m/s^2',
+                                       desc='the target falls to a lower cmd_speed at this '
+                                            'rate')
+    stop_decel_m_per_s2: float = spec(2.0, 0.1, 10.0, unit='m/s^2',
+                                      desc='deceleration of the stop without a command')
+    target_lead_m_per_s: float = spec(1.0, 0.0, 50.0, unit='m/s',
+                                      desc='the ramp waits while the vehicle lags it by more '
+                                           'than this (launch, shifts, full load)')
+    grade_feedforward: bool = spec(False, desc='feed the road_grade input forward (a known '
+                                               'grade); false: the integral action alone '
+                                               'holds the speed on a grade')
+    kp_per_s: float = spec(3.0, 0.0, 100.0, unit='1/s',
+                           desc='proportional gain, (m/s^2) per (m/s) of speed error')
+    ki_per_s2: float = spec(1.0, 0.0, 100.0, unit='1/s^2',
+                            desc='integral gain, (m/s^2) per (m) of integrated speed error')
+    integral_limit_m_per_s2: float = spec(1.0, 0.0, 20.0, unit='m/s^2',
+                                          desc='clamp of the integral action (anti-windup)')
+    brake_band_n: float = spec(150.0, 0.0, 1.0e5, unit='N',
+                               desc='hysteresis between coasting and braking, at the wheels')
+    hold_brake: float = spec(0.3, 0.0, 1.0, desc='brake pedal held at standstill')
+    upshift_min_rpm: float = spec(1700.0, 0.0, 20000.0, unit='rpm',
+                                  desc='lowest engine speed the controller upshifts into')
+    shift_dwell_s: float = spec(2.0, 0.0, 60.0, unit='s',
+                                desc='minimum time between two shifts that are not forced')
+
+    def driver_params(self):
+        """The :class:`~vehicle_longdyn.driver.controller.DriverParams` of these settings.
+
+        The node does not step the physics, so the driver's physics rate is its control rate
+        (the control law uses only the control period).
+        """
+        return DriverParams(control_rate_hz=self.control_rate_hz,
+                            physics_rate_hz=self.control_rate_hz, kp_per_s=self.kp_per_s,
+                            ki_per_s2=self.ki_per_s2,
+                            integral_limit_m_per_s2=self.integral_limit_m_per_s2,
+                            brake_band_n=self.brake_band_n, hold_brake=self.hold_brake,
+                            upshift_min_rpm=self.upshift_min_rpm,
+                            shift_dwell_s=self.shift_dwell_s)
+
+
 SIM_SETTINGS = ParameterSet.of_group('sim', SimSettings)
 COASTDOWN_SETTINGS = ParameterSet.of_group('coastdown', CoastdownSettings)
 SENSOR_SETTINGS = ParameterSet.of_group('sensors', SensorSettings)
-NODE_SETTINGS = (SIM_SETTINGS, SENSOR_SETTINGS, COASTDOWN_SETTINGS)
+CRUISE_SETTINGS = ParameterSet.of_group('cruise', CruiseSettings)
+NODE_SETTINGS = (SIM_SETTINGS, SENSOR_SETTINGS, COASTDOWN_SETTINGS, CRUISE_SETTINGS)
 """Every node's settings: the names a params file may hold besides the vehicle's."""
 
-__all__ = ['SimSettings', 'CoastdownSettings', 'SIM_SETTINGS', 'COASTDOWN_SETTINGS',
-           'SENSOR_SETTINGS', 'NODE_SETTINGS', 'check_whole_divisor']
+__all__ = ['SimSettings', 'CoastdownSettings', 'CruiseSettings', 'SIM_SETTINGS',
+           'COASTDOWN_SETTINGS', 'SENSOR_SETTINGS', 'CRUISE_SETTINGS', 'NODE_SETTINGS',
+           'check_whole_divisor']

@@ -6,19 +6,24 @@ Pure Python (no rclpy), so the offline tools and the docs use it too:
   :data:`~vehicle_longdyn.io.node_settings.SIM_SETTINGS` +
   :data:`~vehicle_longdyn.io.node_settings.SENSOR_SETTINGS` (``sensors.*``);
 * ``coastdown``: :data:`~vehicle_longdyn.io.node_settings.COASTDOWN_SETTINGS` (and it tolerates
-  the sim's names, so one ``/**`` params file can serve both nodes).
+  the sim's names, so one ``/**`` params file can serve both nodes);
+* ``cruise``: :data:`~vehicle_longdyn.io.node_settings.CRUISE_SETTINGS` (it tolerates the
+  sim's and the coastdown's names; the vehicle comes from the sim's parameter services).
 """
 
 from __future__ import annotations
 
 from vehicle_longdyn.io.config import VEHICLE_PARAMETERS
-from vehicle_longdyn.io.node_settings import COASTDOWN_SETTINGS, SENSOR_SETTINGS, SIM_SETTINGS
+from vehicle_longdyn.io.node_settings import (COASTDOWN_SETTINGS, CRUISE_SETTINGS,
+                                              SENSOR_SETTINGS, SIM_SETTINGS)
 
 
 SIM_PARAMETERS = (VEHICLE_PARAMETERS, SIM_SETTINGS, SENSOR_SETTINGS)
 """Everything the ``sim`` node declares, in reference order."""
 COASTDOWN_PARAMETERS = (COASTDOWN_SETTINGS,)
 """What the ``coastdown`` node declares (it tolerates the sim's names in a shared file)."""
+CRUISE_PARAMETERS = (CRUISE_SETTINGS,)
+"""What the ``cruise`` node declares (it tolerates the sim's and the coastdown's names)."""
 
 
 def sim_parameter_specs():
@@ -26,4 +31,5 @@ def sim_parameter_specs():
     return [spec for parameter_set in SIM_PARAMETERS for spec in parameter_set.specs()]
 
 
-__all__ = ['SIM_PARAMETERS', 'COASTDOWN_PARAMETERS', 'sim_parameter_specs']
+__all__ = ['SIM_PARAMETERS', 'COASTDOWN_PARAMETERS', 'CRUISE_PARAMETERS',
+           'sim_parameter_specs']
