@@ -4,7 +4,9 @@ Both nodes run as a user starts them (the installed executables): the sim owns t
 (``publish_clock`` at a real-time factor), the cruise node follows it with ``use_sim_time``
 and learns the vehicle from the sim's parameter services (it is given no vehicle config).
 An rclpy test node plays the planner: it publishes ``cmd_speed`` every 0.1 s of sim time and
-the sim's ``road_grade``, and records the true speed with the tick's stamp (``odom``).
+the sim's ``road_grade``, and records the true speed with the tick's stamp (``odom``). The
+sim has actuator lag on (:data:`ACTUATORS`: 50 ms dead time and a 0.2 s lag on the engine
+torque, 50 ms and 0.1 s on the brakes, a brake torque rate limit).
 
 Oracles: the goals of the issue (settling within +-0.2 m/s in at most 15 s of sim time,
 overshoot under 0.5 m/s, the speed held through a 5 % grade step), and for the stop a hand
@@ -30,6 +32,10 @@ GRADE_AT_S = 21.0            # road_grade 0 -> 0.05
 END_S = 36.0
 REAL_TIME_FACTOR = 2.0
 COMMAND_PERIOD_S = 0.1
+# What a controller is tuned against (issue 11): actuator lag on in the sim.
+ACTUATORS = {'engine.torque_dead_time': 0.05, 'engine.torque_time_constant': 0.2,
+             'brakes.dead_time': 0.05, 'brakes.time_constant': 0.1,
+             'brakes.torque_rate_limit': 20000.0}
 
 
 class Planner:
@@ -73,13 +79,17 @@ class Planner:
 
 def start_pair(launch_exe, params_file, ros, overrides=(), cruise_args=()):
     sim_params = params_file({'publish_clock': True, 'real_time_factor': REAL_TIME_FACTOR,
-                              **dict(overrides)})
+                              **ACTUATORS, **dict(overrides)})
     sim = launch_exe('sim', params_files=[config_path('sedan.yaml'), sim_params])
-    cruise = launch_exe('cruise', ros_args=['-p', 'use_sim_time:=true', *cruise_args])
+    # the sim's first start after a fresh build compiles the kernel (up to START_TIMEOUT_S)
+    cruise = launch_exe('cruise', ros_args=['-p', 'use_sim_time:=true', '-p',
+                                            f'sim_timeout_s:={START_TIMEOUT_S:.1f}',
+                                            *cruise_args])
     planner = Planner(ros)
-    assert ros.spin_until(lambda: planner.throttle.messages or not sim.running()
-                          or not cruise.running(), START_TIMEOUT_S), \
+    assert ros.spin_until(lambda: (planner.throttle.messages and planner.clock.messages)
+                          or not sim.running() or not cruise.running(), START_TIMEOUT_S), \
         sim.output() + cruise.output()
+    assert sim.running() and cruise.running(), sim.output() + cruise.output()
     return sim, cruise, planner
 
 

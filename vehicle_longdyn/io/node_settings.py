@@ -164,9 +164,10 @@ class CruiseSettings(ParameterGroup):
     target_lead_m_per_s: float = spec(1.0, 0.0, 50.0, unit='m/s',
                                       desc='the ramp waits while the vehicle lags it by more '
                                            'than this (launch, shifts, full load)')
-    grade_feedforward: bool = spec(False, desc='feed the road_grade input forward (a known '
-                                               'grade); false: the integral action alone '
-                                               'holds the speed on a grade')
+    grade_feedforward: bool = spec(True, desc='feed the grade published on road_grade (to the '
+                                              'sim) forward, as the driver model does; false: '
+                                              'an unknown grade, the integral action alone '
+                                              'holds the speed')
     kp_per_s: float = spec(3.0, 0.0, 100.0, unit='1/s',
                            desc='proportional gain, (m/s^2) per (m/s) of speed error')
     ki_per_s2: float = spec(1.0, 0.0, 100.0, unit='1/s^2',
