@@ -4,9 +4,11 @@ Both nodes run as a user starts them (the installed executables): the sim owns t
 (``publish_clock`` at a real-time factor), the cruise node follows it with ``use_sim_time``
 and learns the vehicle from the sim's parameter services (it is given no vehicle config).
 An rclpy test node plays the planner: it publishes ``cmd_speed`` every 0.1 s of sim time and
-the sim's ``road_grade``, and records the true speed with the tick's stamp (``odom``). The
-sim has actuator lag on (:data:`ACTUATORS`: 50 ms dead time and a 0.2 s lag on the engine
-torque, 50 ms and 0.1 s on the brakes, a brake torque rate limit).
+the sim's ``road_grade``, and records the true speed (``/sim/ground_truth/speed``, timed by
+the last ``/clock`` received: within a few ticks). The sim has actuator lag on
+(:data:`ACTUATORS`: 50 ms dead time and a 0.2 s lag on the engine torque, 50 ms and 0.1 s on
+the brakes, a brake torque rate limit) and a noisy speed sensor (:data:`SENSORS`: 0.05 m/s
+white noise, 0.01 m/s resolution, 20 ms latency), which is what the cruise node sees.
 
 Oracles: the goals of the issue (settling within +-0.2 m/s in at most 15 s of sim time,
 overshoot under 0.5 m/s, the speed held through a 5 % grade step), and for the stop a hand
@@ -19,7 +21,6 @@ import os
 import re
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Int8
 
@@ -36,6 +37,9 @@ COMMAND_PERIOD_S = 0.1
 ACTUATORS = {'engine.torque_dead_time': 0.05, 'engine.torque_time_constant': 0.2,
              'brakes.dead_time': 0.05, 'brakes.time_constant': 0.1,
              'brakes.torque_rate_limit': 20000.0}
+# ... and a noisy, quantised, late speed sensor: what the cruise node feeds back.
+SENSORS = {'sensors.speed.noise_std': 0.05, 'sensors.speed.resolution': 0.01,
+           'sensors.speed.latency_s': 0.02, 'sensors.seed': 11}
 
 
 class Planner:
@@ -45,7 +49,9 @@ class Planner:
         self.ros = ros
         self.ns = namespace
         self.clock = ros.record(ClockMsg, '/clock', 10)
-        self.odom = ros.record(Odometry, f'{namespace}/odom', 1000)
+        self.truth = []
+        ros.node.create_subscription(Float64, f'{namespace}/sim/ground_truth/speed',
+                                     lambda m: self.truth.append((self.now_s(), m.data)), 1000)
         self.throttle = ros.record(Float64, f'{namespace}/throttle', 1000)
         self.gear = ros.record(Int8, f'{namespace}/current_gear', 1000)
         self.cmd = ros.publisher(Float64, f'{namespace}/cmd_speed', 10)
@@ -57,9 +63,8 @@ class Planner:
         return None if last is None else last.clock.sec + last.clock.nanosec * 1e-9
 
     def samples(self):
-        """(time, speed) of every recorded tick, in order."""
-        return [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.twist.twist.linear.x)
-                for m in self.odom.messages]
+        """(time, true speed) of every recorded tick, in order."""
+        return [(t, v) for t, v in self.truth if t is not None]
 
     def drive(self, until_s, command, grade=None, timeout_s=240.0, stop_commands_at_s=None):
         """Spin until sim time ``until_s``, publishing ``command(t)`` every 0.1 s of sim time."""
@@ -79,7 +84,7 @@ class Planner:
 
 def start_pair(launch_exe, params_file, ros, overrides=(), cruise_args=()):
     sim_params = params_file({'publish_clock': True, 'real_time_factor': REAL_TIME_FACTOR,
-                              **ACTUATORS, **dict(overrides)})
+                              **ACTUATORS, **SENSORS, **dict(overrides)})
     sim = launch_exe('sim', params_files=[config_path('sedan.yaml'), sim_params])
     # the sim's first start after a fresh build compiles the kernel (up to START_TIMEOUT_S)
     cruise = launch_exe('cruise', ros_args=['-p', 'use_sim_time:=true', '-p',
