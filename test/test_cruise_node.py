@@ -91,9 +91,10 @@ def start_pair(launch_exe, params_file, ros, overrides=(), cruise_args=()):
                                             f'sim_timeout_s:={START_TIMEOUT_S:.1f}',
                                             *cruise_args])
     planner = Planner(ros)
-    assert ros.spin_until(lambda: (planner.throttle.messages and planner.clock.messages)
-                          or not sim.running() or not cruise.running(), START_TIMEOUT_S), \
-        sim.output() + cruise.output()
+    # first the sim (a first start compiles the kernel), then the cruise node's first command
+    for ready in (lambda: planner.clock.messages, lambda: planner.throttle.messages):
+        assert ros.spin_until(lambda: ready() or not sim.running() or not cruise.running(),
+                              START_TIMEOUT_S), sim.output() + cruise.output()
     assert sim.running() and cruise.running(), sim.output() + cruise.output()
     return sim, cruise, planner
 

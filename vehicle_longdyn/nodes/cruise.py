@@ -273,7 +273,8 @@ class CruiseNode(Node):
         grade_force = 0.0
         if self.settings.grade_feedforward:
             d = self.driver
-            grade_force = d.mass * d.config.environment.gravity * math.sin(math.atan(self._grade))
+            grade_force = d.mass * d.config.environment.gravity_m_per_s2 \
+                * math.sin(math.atan(self._grade))
         throttle, brake, gear = self.driver.control(self._state, t, v, self._engaged, ref, refs,
                                                     grade_force)
         self._out = (throttle, brake, gear)
