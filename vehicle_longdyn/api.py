@@ -29,6 +29,8 @@ __all__ = ['load_config', 'config_from_flat', 'simulate', 'drive_cycle', 'CycleR
            'performance', 'fit_coastdown']
 
 PathLike = Union[str, os.PathLike]
+REFERENCE_HZ = 1000.0         # drive_cycle without a physics rate: refined steps at this rate
+DEFAULT_MAX_STEP_S = 0.01     # ... and macro steps up to this long
 
 
 def _shipped_configs():
@@ -95,7 +97,7 @@ def _pedal_cycle(inputs, config) -> 'PedalCycle':
                     'road_grade)')
 
 
-def simulate(config, inputs, physics_rate_hz: float = 1000.0, *,
+def simulate(config, inputs, physics_rate_hz: Optional[float] = None, *,
              output_rate_hz: Optional[float] = None,
              duration_s: Optional[float] = None) -> 'SimResult':
     """Run the model over a pedal cycle, as fast as the CPU allows.
@@ -107,7 +109,8 @@ def simulate(config, inputs, physics_rate_hz: float = 1000.0, *,
         :func:`drive_cycle`; or a mapping of arrays ``time_s`` (required), ``throttle``,
         ``brake``, ``gear``, ``road_grade`` (missing ones are 0). Inputs are held between
         samples.
-    physics_rate_hz : fixed physics step rate, Hz.
+    physics_rate_hz : fixed physics step rate, Hz. Not given: steps of up to 10 ms refined
+        to 1 kHz at every launch, shift, lock-up, stop and slip event (as :func:`drive_cycle`).
     output_rate_hz : output sample rate, a whole divisor of ``physics_rate_hz``
         (default: the sim node's default ``rate_hz``, 100 Hz).
     duration_s : run length (default: until the last input sample).
@@ -123,6 +126,9 @@ def simulate(config, inputs, physics_rate_hz: float = 1000.0, *,
     cycle = _pedal_cycle(inputs, config)
     from vehicle_longdyn.io.node_settings import SimSettings
     rate = SimSettings().rate_hz if output_rate_hz is None else output_rate_hz
+    if physics_rate_hz is None:
+        return run(config, cycle, physics_rate_hz=REFERENCE_HZ, output_rate_hz=rate,
+                   duration_s=duration_s, max_step_s=DEFAULT_MAX_STEP_S)
     return run(config, cycle, physics_rate_hz=physics_rate_hz, output_rate_hz=rate,
                duration_s=duration_s)
 
@@ -163,7 +169,7 @@ def _speed_cycle(cycle):
     return np.asarray(time_s, dtype=float), np.asarray(speed, dtype=float)
 
 
-def drive_cycle(config, cycle, *, physics_rate_hz: float = 1000.0,
+def drive_cycle(config, cycle, *, physics_rate_hz: Optional[float] = None,
                 control_rate_hz: float = 10.0, road_grade: float = 0.0,
                 params: Optional['DriverParams'] = None,
                 output_rate_hz: Optional[float] = None) -> CycleRun:
@@ -175,7 +181,11 @@ def drive_cycle(config, cycle, *, physics_rate_hz: float = 1000.0,
     cycle : a shipped speed cycle (``'wltc_class3b'``, ``'nedc'``, ``'udds'``, ``'hwfet'``,
         ``'us06'``), a CSV file ``time_s,speed_m_per_s``, ``(time_s, speed_m_per_s)`` arrays,
         or a mapping with those two keys.
-    physics_rate_hz, control_rate_hz : the simulator's step rate and the driver's pedal rate.
+    physics_rate_hz : the simulator's fixed step rate, Hz. Not given: steps of up to 10 ms,
+        refined to 1 kHz at every launch, shift, lock-up, stop and slip event (the same
+        results as fixed 1 kHz steps within the tolerances of ``docs/model.md``, several times
+        faster; ``DriverParams.max_step_s``).
+    control_rate_hz : the driver's pedal rate, Hz.
     road_grade : constant grade of the road, rise/run.
     params : the driver's tuning (:class:`~vehicle_longdyn.driver.DriverParams`); its rates
         win over the two arguments above.
@@ -185,11 +195,19 @@ def drive_cycle(config, cycle, *, physics_rate_hz: float = 1000.0,
     config = _config(config)
     time_s, speed = _speed_cycle(cycle)
     if params is None:
-        params = DriverParams(control_rate_hz=control_rate_hz, physics_rate_hz=physics_rate_hz)
-    record = drive(config, time_s, speed, params=params, road_grade=road_grade)
-    result = simulate(config, record.pedals, params.physics_rate_hz,
-                      output_rate_hz=output_rate_hz)
-    return CycleRun(pedals=record.pedals, result=result, trace=record.report, drive=record)
+        if physics_rate_hz is None:
+            params = DriverParams(control_rate_hz=control_rate_hz, physics_rate_hz=REFERENCE_HZ,
+                                  max_step_s=DEFAULT_MAX_STEP_S)
+        else:
+            params = DriverParams(control_rate_hz=control_rate_hz,
+                                  physics_rate_hz=physics_rate_hz)
+    from vehicle_longdyn.io.node_settings import SimSettings
+    rate = SimSettings().rate_hz if output_rate_hz is None else output_rate_hz
+    # the driver loop writes the simulator's output rows as it drives (the same run)
+    record = drive(config, time_s, speed, params=params, road_grade=road_grade,
+                   output_rate_hz=rate)
+    return CycleRun(pedals=record.pedals, result=record.result, trace=record.report,
+                    drive=record)
 
 
 def performance(config):

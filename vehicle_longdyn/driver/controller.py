@@ -46,27 +46,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Dict, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
+from vehicle_longdyn.driver import compiled as C
 from vehicle_longdyn.driver.trace import TraceReport, trace_report
-from vehicle_longdyn.physics.model import (launch_speed_rad_per_s, max_source_speed_rad_per_s,
-                                           min_source_speed_rad_per_s, road_load_n,
-                                           Simulator, source_inertia_kg_m2, source_torque_nm,
-                                           wot_torque_nm)
-from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
+from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import state as ST
+from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_source_speed_rad_per_s,
+                                           pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
-from vehicle_longdyn.physics.records import PedalCycle
+from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
+from vehicle_longdyn.physics.records import MAX_ABS_GRADE, PedalCycle, SimResult
 
 __all__ = ['DriverParams', 'ControlState', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
-
-_THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
-_STANDSTILL_M_PER_S = 0.05
-_MOVING_TARGET_M_PER_S = 0.01
-_UPSHIFT_RESERVE = 0.8      # an upshift may use at most this share of the allowed force
-_DOWNSHIFT_HEADROOM = 0.92  # a downshift lands below this share of the upshift speed
-_KICKDOWN_WOT_S = 0.5       # full throttle this long lets the speed error choose the gear
 
 
 def _positive(name, value):
@@ -98,6 +92,10 @@ class DriverParams:
     torque_margin : fraction of the full-load force a gear may be asked for before a kick-down.
     shift_dwell_s : minimum time between two shifts that are not forced, s.
     upshift_look_ahead_s : horizon of the target a voluntary upshift must be able to follow, s.
+    max_step_s : 0 (default) steps the physics at ``physics_rate_hz``, fixed (what the sim
+        node computes); > 0 lets it take error-controlled steps of up to this long, a whole
+        number of physics steps and at most 10 ms, refined to ``physics_rate_hz`` at every
+        launch, shift, lock-up, stop and slip event (:mod:`vehicle_longdyn.physics.stepper`).
     """
 
     control_rate_hz: float = 10.0
@@ -113,6 +111,7 @@ class DriverParams:
     torque_margin: float = 0.9
     shift_dwell_s: float = 2.0
     upshift_look_ahead_s: float = 2.0
+    max_step_s: float = 0.0
 
     def __post_init__(self):
         for name in ('control_rate_hz', 'physics_rate_hz', 'torque_margin'):
@@ -129,6 +128,10 @@ class DriverParams:
         if not 0.0 <= self.hold_brake <= 1.0:
             raise ValueError(f'driver.hold_brake = {self.hold_brake!r} is invalid: '
                              'allowed 0..1')
+        try:
+            coarse_steps(self.max_step_s, self.physics_rate_hz)
+        except ValueError as exc:
+            raise ValueError(f'driver.{exc}') from None
         if self.torque_margin > 1.0:
             raise ValueError(f'driver.torque_margin = {self.torque_margin!r} is invalid: '
                              'allowed > 0 and <= 1')
@@ -157,7 +160,8 @@ class DriveResult:
     ``time``, ``speed``, ``target_speed``, ``engine_speed`` and ``gear`` (engaged, 0 in neutral
     and during a shift) are sampled at the control instants, including the end of the cycle.
     ``energy`` holds the simulator's energy terms (J, see :mod:`vehicle_longdyn.physics.model`)
-    and ``distance_m`` the distance driven, both at the end of the cycle.
+    and ``distance_m`` the distance driven, both at the end of the cycle; ``result`` the
+    simulator's outputs at the output rate when one was asked for.
     """
 
     pedals: PedalCycle
@@ -169,65 +173,55 @@ class DriveResult:
     report: TraceReport
     energy: Dict[str, float] = field(default_factory=dict)
     distance_m: float = 0.0
+    result: Optional[SimResult] = None
 
 
 class Driver:
-    """The control law of the module docstring, for one vehicle config."""
+    """The control law of the module docstring, for one vehicle config.
+
+    The control law and the run loop are compiled (:mod:`~vehicle_longdyn.driver.compiled`):
+    :meth:`control` (one period, what the ``cruise`` node calls) and :meth:`drive` (a whole
+    cycle, one compiled loop) run the same function; the relations below evaluate its parts.
+    """
 
     def __init__(self, config: VehicleConfig, params: DriverParams = DriverParams()):
         self.config = config
         self.params = params
-        veh = config.vehicle
-        self.r = veh.wheel_radius_m
-        self.mass = veh.mass_kg
         self.manual = config.gearbox.mode == 'manual'
         self.n_gears = config.n_gears
-        self.ratios = np.array([config.overall_ratio(g) for g in range(1, self.n_gears + 1)])
-        self.eta = np.array([config.gear_efficiency(g) for g in range(1, self.n_gears + 1)])
-        self.eta_rev = config.driveline.efficiency_reverse
-        self.engine_inertia = source_inertia_kg_m2(config)
-        self.launch_rad_per_s = launch_speed_rad_per_s(config)
+        self._p, self._tab = pack(config)
+        (self._d, self.ratios, self.eta, self.w_grid, self.torque_table, self.wot_table,
+         self.v_grid, self.road_table) = C.pack_driver(config, params, self._p, self._tab)
+        d = self._d
+        self.r = float(d[C.R])
+        self.mass = config.vehicle.mass
+        self.eta_rev = float(d[C.ETA_REV])
+        self.engine_inertia = float(d[C.J_ENGINE])
+        self.launch_rad_per_s = float(d[C.W_LAUNCH])
         self.w_min = min_source_speed_rad_per_s(config)
-        self.w_max = max_source_speed_rad_per_s(config)
-        self.w_down = max(config.gearbox.downshift_rpm * RPM_TO_RAD_PER_S,
-                          1.05 * self.launch_rad_per_s)
-        self.w_up_min = max(params.upshift_min_rpm * RPM_TO_RAD_PER_S, self.w_down * 1.1)
-        self.w_up_max = min(config.gearbox.upshift_rpm * RPM_TO_RAD_PER_S, 0.97 * self.w_max)
-        self.brake_max_nm = config.brakes.max_torque_nm
-        j_wheels = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
-        j_out = config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2
-        self.m_neutral = self.mass + (j_wheels + j_out) / self.r ** 2          # (3.172)
-        # tables: engine torque over (speed, throttle); WOT; road load over speed
-        self.w_grid = np.linspace(0.0, self.w_max, 131)
-        self.torque_table = np.asarray(source_torque_nm(
-            config, _THROTTLE_GRID[None, :], self.w_grid[:, None]))     # (speed, throttle)
-        self.wot_table = np.asarray(wot_torque_nm(config, self.w_grid))
-        v_top = self.w_max * self.r / min(self.ratios.min(), 1e9) * 1.05 + 1.0
-        self.v_grid = np.linspace(0.0, v_top, 200)
-        self.road_table = np.asarray(road_load_n(config, self.v_grid))
+        self.w_max = float(d[C.W_MAX])
+        self.w_down = float(d[C.W_DOWN])
+        self.w_up_min = float(d[C.W_UP_MIN])
+        self.w_up_max = float(d[C.W_UP_MAX])
+        self.brake_max_nm = float(d[C.BRAKE_MAX])
+        self.m_neutral = float(d[C.M_NEUTRAL])
+        self._row = np.zeros(C.THROTTLE_GRID.size)
+        self._cs = np.zeros(C.N_CS)
+        self._refs = np.zeros(C.REF_LOOK + int(d[C.N_LOOK]))
+        self._look = np.arange(0.0, params.upshift_look_ahead_s + 1e-9, 0.5)
 
     # -- vehicle relations --------------------------------------------------------------------
     def m_eq(self, gear: int) -> float:
         """Equivalent mass in ``gear`` (3.130-3.132); neutral when gear is 0."""
-        if gear < 1:
-            return self.m_neutral
-        n = self.ratios[gear - 1]
-        return self.m_neutral + self.engine_inertia * n * n / self.r ** 2
+        return float(C.m_eq(self._d, self.ratios, int(gear)))
 
     def road_load(self, v: float) -> float:
         return float(np.interp(v, self.v_grid, self.road_table))     # (3.37), flat road
 
-    def _torque_row(self, w: float) -> np.ndarray:
-        """Engine torque over the throttle grid at speed w."""
-        w = min(max(w, 0.0), self.w_max)
-        j = min(int(w / self.w_grid[1]), len(self.w_grid) - 2)
-        q = (w - self.w_grid[j]) / self.w_grid[1]
-        return (1.0 - q) * self.torque_table[j] + q * self.torque_table[j + 1]
-
     def throttle_for(self, torque_nm: float, w: float) -> float:
         """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
-        row = np.maximum.accumulate(self._torque_row(w))
-        return float(np.interp(torque_nm, row, _THROTTLE_GRID))
+        return float(C.throttle_for(self._d, self.w_grid, self.torque_table, C.THROTTLE_GRID,
+                                    float(torque_nm), float(w), self._row))
 
     def engine_speed(self, gear: int, v: float) -> float:
         """Crank speed in gear at vehicle speed v: kinematic, or the launch speed while the
@@ -236,25 +230,14 @@ class Driver:
 
     def wot_force(self, gear: int, v: float) -> float:
         """Full-load tractive force in gear at speed v, N (3.195-3.196); 0 beyond max rpm."""
-        w_kin = self.ratios[gear - 1] * v / self.r
-        if w_kin >= self.w_max:
-            return 0.0
-        w = max(w_kin, self.launch_rad_per_s)
-        t = float(np.interp(w, self.w_grid, self.wot_table))
-        return self.eta[gear - 1] * self.ratios[gear - 1] * t / self.r
+        return float(C.wot_force(self._d, self.ratios, self.eta, self.w_grid, self.wot_table,
+                                 int(gear), float(v)))
 
     def coast_torque_w(self, gear: int, v: float) -> float:
         """Wheel torque at closed throttle in gear (reverse flow, 3.197-3.199), N m."""
-        if gear < 1:
-            return 0.0
-        n = self.ratios[gear - 1]
-        w_kin = n * v / self.r
-        if w_kin < self.launch_rad_per_s:
-            return 0.0               # slipping launch clutch passes only positive torque
-        t = float(self._torque_row(w_kin)[0])
-        return n * t / self.eta_rev if t < 0.0 else self.eta[gear - 1] * n * t
+        return float(C.coast_torque_w(self._d, self.ratios, self.eta, self.w_grid,
+                                      self.torque_table, int(gear), float(v)))
 
-    # -- gear strategy --------------------------------------------------------------------------
     def choose_gear(self, gear: int, v: float, force_n: float, braking: bool,
                     since_shift_s: float, force_ahead_n: float | None = None) -> int:
         """Manual gear for the next control period (0 = neutral).
@@ -262,51 +245,10 @@ class Driver:
         ``force_n`` is the demand now; ``force_ahead_n`` the largest demand of the target over
         the next ``upshift_look_ahead_s`` (a voluntary upshift must cover it too).
         """
-        p = self.params
-        if gear < 1:
-            if braking or force_n <= 0.0:
-                return 0
-            return self._best_gear(v, force_n, launch=True)
-        w = self.ratios[gear - 1] * v / self.r
-        if braking:
-            if w < self.w_down and gear == 1:
-                return 0
-            if w < self.w_down:
-                return 0 if v * self.ratios[0] / self.r < self.w_down else gear
-            return gear
-        capable = force_n <= p.torque_margin * self.wot_force(gear, v)
-        if w > self.w_up_max or (w < self.w_down and gear > 1) or not capable:
-            return self._best_gear(v, force_n, launch=False, current=gear)
-        if since_shift_s < p.shift_dwell_s:
-            return gear
-        # a voluntary upshift must leave a reserve, or the next period would kick down again
-        ahead = force_n if force_ahead_n is None else max(force_n, force_ahead_n)
-        best = self._best_gear(v, ahead / _UPSHIFT_RESERVE, launch=False, current=gear)
-        return best if best > gear else gear
-
-    def _best_gear(self, v: float, force_n: float, launch: bool, current: int = 0) -> int:
-        """Highest gear at or above ``upshift_min_rpm`` able to deliver ``force_n`` with the
-        torque margin, else the strongest gear; a downshift must land below
-        ``_DOWNSHIFT_HEADROOM`` of the upshift speed (no up-down chatter at the limit)."""
-        p = self.params
-        best = None
-        strongest, strongest_force = 1, -1.0
-        for g in range(self.n_gears, 0, -1):
-            w = self.ratios[g - 1] * v / self.r
-            w_cap = self.w_up_max * (_DOWNSHIFT_HEADROOM if g < current else 1.0)
-            if w > w_cap:
-                continue
-            f = self.wot_force(g, v)
-            if f > strongest_force:
-                strongest, strongest_force = g, f
-            if g > 1 and w < (self.w_up_min if best is None else self.w_down):
-                continue
-            if force_n <= p.torque_margin * f:
-                best = g
-                break
-        if best is None and strongest_force < 0.0:
-            return max(current, 1)
-        return strongest if best is None else best
+        ahead = force_n if force_ahead_n is None else force_ahead_n
+        return int(C.choose_gear(self._d, self.ratios, self.eta, self.w_grid, self.wot_table,
+                                 int(gear), float(v), float(force_n), bool(braking),
+                                 float(since_shift_s), float(ahead)))
 
     # -- one control period ---------------------------------------------------------------------
     def initial_state(self, gear: int) -> 'ControlState':
@@ -324,138 +266,106 @@ class Driver:
         shift is in progress); ``ref(t)`` / ``refs(times)`` give the target speed at control
         times (scalar / array; the cycle's trace, or a held speed command);
         ``grade_force_n`` the grade's force, fed forward once the vehicle moves. ``state`` is
-        updated for the next period. This is the whole control law: :meth:`drive` and the
-        ``cruise`` node both call it once per period.
+        updated for the next period. This is the whole control law: :meth:`drive` (compiled,
+        the same function) and the ``cruise`` node both run it once per period.
         """
         p = self.params
         dt = 1.0 / p.control_rate_hz
-        e = ref(t) - v
-        target_ahead = max(ref(t + p.launch_preview_s), ref(t + p.preview_s + dt))
-        if v < _STANDSTILL_M_PER_S and target_ahead < _MOVING_TARGET_M_PER_S:
-            # standstill: neutral, brake held, integrator reset
-            state.integral = 0.0
-            state.braking = True
-            if state.gear_cmd != 0:
-                state.since_shift_s = 0.0
-            state.gear_cmd = 0
-            state.since_shift_s += dt
-            return 0.0, p.hold_brake, 0
-        a_ff = (ref(t + p.preview_s + dt) - ref(t + p.preview_s)) / dt
-        a_cmd = a_ff + p.kp_per_s * e + p.ki_per_s2 * state.integral
-        gear_cmd = state.gear_cmd
-        g_model = engaged if engaged > 0 else gear_cmd
-        if not self.manual:
-            g_model = max(engaged, 1)
-        road = self.road_load(v) + grade_force_n * (1.0 if v > 0 else 0.0)
-        force = self.m_eq(g_model) * a_cmd + road
-        # the gear is chosen for what the trace asks (feedforward), not for transient
-        # errors; a sustained full throttle (the error does not close) kicks down
-        force_gear = self.m_eq(g_model) * a_ff + road
-        if state.wot_s >= _KICKDOWN_WOT_S:
-            force_gear = max(force_gear, force)
-        # gear for this period
-        shifting = self.manual and gear_cmd > 0 and engaged != gear_cmd and engaged == 0 \
-            and state.since_shift_s > 0.0
-        if self.manual and not shifting:
-            look = t + np.arange(0.0, p.upshift_look_ahead_s + 1e-9, 0.5)
-            v_look = refs(look)
-            a_look = float(np.max(np.diff(v_look))) / 0.5 if look.size > 1 else 0.0
-            force_ahead = self.m_eq(gear_cmd + 1 if gear_cmd < self.n_gears else gear_cmd) \
-                * a_look + self.road_load(float(v_look.max()))
-            new_gear = self.choose_gear(gear_cmd, v, force_gear, state.braking,
-                                        state.since_shift_s, force_ahead)
-            if new_gear != gear_cmd:
-                gear_cmd = new_gear
-                state.since_shift_s = 0.0
-        elif not self.manual:
-            gear_cmd = 1
-        state.gear_cmd = gear_cmd
-        in_gear = (engaged == gear_cmd and gear_cmd > 0) if self.manual else engaged > 0
-        g_now = engaged if not self.manual else gear_cmd
-        coast_w = self.coast_torque_w(g_now, v) if in_gear else 0.0
-        need_w = force * self.r
-        if state.braking and need_w > coast_w:
-            state.braking = False
-        elif not state.braking and need_w < coast_w - p.brake_band_n * self.r:
-            state.braking = True
-        throttle = brake = 0.0
-        if state.braking:
-            brake = min(max((coast_w - need_w) / self.brake_max_nm, 0.0), 1.0)
-        elif in_gear or (self.manual and gear_cmd > 0 and engaged == 0
-                         and self.ratios[gear_cmd - 1] * v / self.r < self.launch_rad_per_s):
-            n = self.ratios[g_now - 1]
-            w = self.engine_speed(g_now, v)
-            if need_w > 0:
-                te = need_w / (self.eta[g_now - 1] * n)          # (3.195-3.196)
-            else:
-                te = need_w * self.eta_rev / n                   # (3.197-3.199)
-            throttle = min(max(self.throttle_for(te, w), 0.0), 1.0)
-        # anti-windup: integrate only when the actuators can act on the error
-        saturated = (throttle >= 1.0 and e > 0) or (brake >= 1.0 and e < 0)
-        interrupted = self.manual and gear_cmd > 0 and not in_gear and not state.braking
-        if not saturated and not interrupted:
-            integral = state.integral + e * dt
-            lim = p.integral_limit_m_per_s2 / p.ki_per_s2 if p.ki_per_s2 > 0 else 0.0
-            state.integral = min(max(integral, -lim), lim)
-        state.wot_s = state.wot_s + dt if throttle >= 1.0 else 0.0
-        state.since_shift_s += dt
-        return throttle, brake, gear_cmd
+        r = self._refs
+        r[C.REF_NOW] = ref(t)
+        r[C.REF_LAUNCH] = ref(t + p.launch_preview_s)
+        r[C.REF_PRE0] = ref(t + p.preview_s)
+        r[C.REF_PRE1] = ref(t + p.preview_s + dt)
+        r[C.REF_LOOK:] = refs(t + self._look)
+        cs = self._cs
+        cs[C.CS_INTEGRAL] = state.integral
+        cs[C.CS_BRAKING] = 1.0 if state.braking else 0.0
+        cs[C.CS_GEAR] = state.gear_cmd
+        cs[C.CS_SINCE_SHIFT] = state.since_shift_s
+        cs[C.CS_WOT] = state.wot_s
+        C.set_grade_force(self._d, float(grade_force_n))
+        throttle, brake, gear = C.control(self._d, self.ratios, self.eta, self.w_grid,
+                                          self.torque_table, self.wot_table, self.v_grid,
+                                          self.road_table, C.THROTTLE_GRID, self._row, cs,
+                                          float(v), int(engaged), r)
+        state.integral = float(cs[C.CS_INTEGRAL])
+        state.braking = bool(cs[C.CS_BRAKING] > 0.5)
+        state.gear_cmd = int(cs[C.CS_GEAR])
+        state.since_shift_s = float(cs[C.CS_SINCE_SHIFT])
+        state.wot_s = float(cs[C.CS_WOT])
+        return float(throttle), float(brake), int(gear)
 
     # -- the run ------------------------------------------------------------------------------
-    def drive(self, cycle_time_s, cycle_speed_m_per_s, road_grade: float = 0.0) -> DriveResult:
-        """Drive the speed cycle from the config's initial state; see the module docstring."""
-        tt = np.asarray(cycle_time_s, dtype=np.float64)
-        vt = np.asarray(cycle_speed_m_per_s, dtype=np.float64)
+    def drive(self, cycle_time_s, cycle_speed_m_per_s, road_grade: float = 0.0, *,
+              output_rate_hz: Optional[float] = None) -> DriveResult:
+        """Drive the speed cycle from the config's initial state; see the module docstring.
+
+        ``output_rate_hz`` (a whole divisor of the physics rate) also returns the simulator's
+        output rows of the run in ``DriveResult.result`` (what replaying the pedal cycle
+        gives, to the bit, with fixed steps).
+        """
+        tt = np.ascontiguousarray(cycle_time_s, dtype=np.float64)
+        vt = np.ascontiguousarray(cycle_speed_m_per_s, dtype=np.float64)
         if tt.ndim != 1 or tt.shape != vt.shape or tt.size < 2:
             raise ValueError('speed cycle must have at least 2 samples of time and speed')
         if np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt)) or np.any(vt < 0):
             raise ValueError('speed cycle must have increasing time and finite speeds >= 0')
+        if isinstance(road_grade, bool) or not isinstance(road_grade, (int, float)) \
+                or not math.isfinite(road_grade) or abs(road_grade) > MAX_ABS_GRADE:
+            raise ValueError(f'road_grade = {road_grade!r} is invalid: allowed '
+                             f'{-MAX_ABS_GRADE:g}..{MAX_ABS_GRADE:g}')
         p = self.params
-        dt = 1.0 / p.control_rate_hz
-        per = int(round(p.physics_rate_hz / p.control_rate_hz))
-        n_ctrl = int(math.floor((tt[-1] - tt[0]) / dt + 1e-9))
-        t0 = tt[0]
-        sim = Simulator(self.config, physics_rate_hz=p.physics_rate_hz)
-
-        def ref(t):
-            return float(np.interp(t + t0, tt, vt))     # pedal time 0 = first sample
-
-        def refs(times):
-            return np.interp(times + t0, tt, vt)
-
-        times = np.arange(n_ctrl + 1) * dt
-        thr = np.zeros(n_ctrl + 1)
-        brk = np.zeros(n_ctrl + 1)
-        gears = np.zeros(n_ctrl + 1, dtype=np.int64)
-        speed = np.zeros(n_ctrl + 1)
-        w_eng = np.zeros(n_ctrl + 1)
-        g_eng = np.zeros(n_ctrl + 1, dtype=np.int64)
-        state = self.initial_state(sim.state.gear)
-        mass_g = self.mass * self.config.environment.gravity_m_per_s2
-        grade_force = mass_g * math.sin(math.atan(road_grade))
-        for k in range(n_ctrl + 1):
-            st = sim.state
-            speed[k], w_eng[k], g_eng[k] = st.speed, st.engine_speed, st.gear
-            if k == n_ctrl:
-                break
-            throttle, brake, gear = self.control(state, times[k], st.speed, st.gear, ref, refs,
-                                                 grade_force)
-            thr[k], brk[k], gears[k] = throttle, brake, gear
-            sim.advance(per, throttle, brake, gear, road_grade)
+        rate = check_physics_rate(p.physics_rate_hz)
+        every = 0
+        if output_rate_hz is not None:
+            problem = divisor_problem(output_rate_hz, rate)
+            if problem:
+                raise ValueError(f'output_rate_hz = {output_rate_hz!r} is invalid: allowed '
+                                 f'{problem}')
+            every = int(round(rate / output_rate_hz))
+        dt_ctrl = 1.0 / p.control_rate_hz
+        per = int(round(rate / p.control_rate_hz))
+        coarse = coarse_steps(p.max_step_s, rate)
+        n_ctrl = int(math.floor((tt[-1] - tt[0]) / dt_ctrl + 1e-9))
+        grade = float(road_grade)
+        C.set_grade_force(self._d, self.mass * self.config.environment.gravity
+                          * math.sin(math.atan(grade)))
+        s = initial_state(self._p, self._tab)
+        stored0 = K.system_energy(self._p, s)
+        start = self.initial_state(int(C.engaged_gear(s)))
+        cs = np.array([start.integral, 1.0 if start.braking else 0.0, start.gear_cmd,
+                       start.since_shift_s, start.wot_s])
+        n = n_ctrl + 1
+        thr, brk = np.zeros(n), np.zeros(n)
+        gears, g_eng = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        speed, w_eng = np.zeros(n), np.zeros(n)
+        out = np.zeros((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
+        rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
+                            self.torque_table, self.wot_table, self.v_grid, self.road_table,
+                            C.THROTTLE_GRID, cs, tt, vt, n_ctrl, per, 1.0 / rate, coarse, grade,
+                            every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
+                            w_eng, g_eng)
+        times = np.arange(n) * dt_ctrl
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time=times, throttle=thr, brake=brk, gear=gears,
-                            road_grade=np.full(times.size, float(road_grade)))
+                            road_grade=np.full(n, grade))
+        t0 = tt[0]
         target = np.interp(times + t0, tt, vt)
         report = trace_report(tt - t0, vt, times, speed)
+        energy = energy_terms(self._p, s, stored0)
+        result = result_from_rows(out[:rows], rate, energy) if every else None
         return DriveResult(pedals=pedals, time=times, speed=speed, target_speed=target,
-                           engine_speed=w_eng, gear=g_eng, report=report,
-                           energy=sim.energy(), distance_m=sim.state.distance)
+                           engine_speed=w_eng, gear=g_eng, report=report, energy=energy,
+                           distance_m=float(s[ST.X]), result=result)
 
 
 def drive_cycle(config: VehicleConfig, cycle_time_s, cycle_speed_m_per_s, *,
-                params: DriverParams = DriverParams(), road_grade: float = 0.0) -> DriveResult:
-    """Drive a speed cycle with :class:`Driver` and return the pedal cycle and the report."""
-    return Driver(config, params).drive(cycle_time_s, cycle_speed_m_per_s, road_grade)
+                params: DriverParams = DriverParams(), road_grade: float = 0.0,
+                output_rate_hz: Optional[float] = None) -> DriveResult:
+    """Drive a speed cycle with :class:`Driver` and return the pedal cycle and the report
+    (and the simulator's outputs at ``output_rate_hz`` if given)."""
+    return Driver(config, params).drive(cycle_time_s, cycle_speed_m_per_s, road_grade,
+                                        output_rate_hz=output_rate_hz)
 
 
 def limit_reason(result: DriveResult, start_s: float, end_s: float) -> str:

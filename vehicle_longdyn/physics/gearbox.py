@@ -117,7 +117,7 @@ def engage(p, tab, s, gear):
 
 
 @jit
-def _auto_gear(p, tab, s):
+def auto_gear(p, tab, s):
     """Automatic gear choice: up at the upshift speed, down at the downshift speed, never
     into a gear that would over-rev or lug the engine (3.7.5, Example 3.8.1)."""
     ng = int(p[N_GEARS])
@@ -150,7 +150,7 @@ def gear_logic(p, tab, s, gear_cmd, throttle, dt):
     if gear_cmd <= 0:
         desired = 0
     elif p[AUTO] > 0.5:
-        desired = _auto_gear(p, tab, s) if s[ST.TARGET] == ST.NO_TARGET else int(s[ST.TARGET])
+        desired = auto_gear(p, tab, s) if s[ST.TARGET] == ST.NO_TARGET else int(s[ST.TARGET])
     else:
         desired = min(int(gear_cmd), ng)
     cur = int(s[ST.GEAR])

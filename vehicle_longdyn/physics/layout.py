@@ -12,7 +12,9 @@ and ``VEHICLE_LONGDYN_JIT`` is not ``0``; otherwise the same functions run as pl
 (same numbers, about 100x slower). numba's cache only watches the file that defines a
 function, while a compiled step embeds the code of every component it calls:
 :func:`guard_cache` drops the package's cached machine code whenever any physics source
-changes, so an edited component can never run stale.
+changes, so an edited component can never run stale; a module outside the physics package
+whose compiled functions call the kernel (the driver loop) calls :func:`guard_cache` again
+after its definitions.
 """
 
 import hashlib
@@ -93,6 +95,8 @@ def guard_cache() -> None:
         digest.update(path.read_bytes())
     stamp = digest.hexdigest()
     stems = {path.stem for path in sources}
+    # compiled code elsewhere (the driver loop) embeds the physics too: guard it as well
+    stems.update(pathlib.Path(fn.py_func.__code__.co_filename).stem for fn in _COMPILED)
     dirs = set()
     for fn in _COMPILED:
         try:

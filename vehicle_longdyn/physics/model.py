@@ -32,7 +32,8 @@ from vehicle_longdyn.physics import kernel as K, road_load, sources, tyres
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.params import VehicleConfig
-from vehicle_longdyn.physics.rates import check_physics_rate, divisor_problem
+from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
 from vehicle_longdyn.physics.records import MAX_ABS_GRADE, PedalCycle, SimResult
 from vehicle_longdyn.physics.sources import common as SC
 
@@ -185,21 +186,27 @@ class Simulator:
 
     def energy(self) -> dict:
         """The energy terms since reset (see the module docstring)."""
-        return _energy(self._p, self._s, self._stored0)
+        return energy_terms(self._p, self._s, self._stored0)
 
 
-def _energy(p, s, stored0) -> dict:
+def energy_terms(p, s, stored0) -> dict:
+    """The energy terms of the state ``s`` (see the module docstring); ``stored0`` is the
+    stored energy at the start."""
     out = {name: float(s[i]) for name, i in zip(ENERGY_TERMS, _ENERGY_INDEX)}
     out['stored'] = float(K.system_energy(p, s) - stored0)
     return out
 
 
 def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float = 1000.0,
-             output_rate_hz: float = 100.0, duration_s: float | None = None) -> SimResult:
+             output_rate_hz: float = 100.0, duration_s: float | None = None,
+             max_step_s: float = 0.0) -> SimResult:
     """Run a pedal cycle (inputs held between samples) from the initial state.
 
     The run lasts until the last input sample (or ``duration_s``); outputs are sampled every
     ``physics_rate_hz / output_rate_hz`` steps (a whole number), starting with t = 0.
+    ``max_step_s`` 0 steps at ``physics_rate_hz``, fixed; > 0 (a whole number of physics
+    steps, at most 10 ms) takes error-controlled steps refined to ``physics_rate_hz`` at
+    every event (:mod:`~vehicle_longdyn.physics.stepper`).
     """
     physics_rate_hz = check_physics_rate(physics_rate_hz)
     problem = divisor_problem(output_rate_hz, physics_rate_hz)
@@ -219,16 +226,25 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     s = initial_state(p, tab)
     stored0 = K.system_energy(p, s)
     out = np.zeros((n_rows, K.N_OUT))
-    rows = K.run(p, tab, s, cycle.time, cycle.throttle, cycle.brake, cycle.gear,
-                 cycle.road_grade, dt, n_steps, every, out)
-    out = out[:rows]
+    coarse = coarse_steps(max_step_s, physics_rate_hz)
+    if coarse > 1:
+        rows = stepper.run(p, tab, s, np.empty_like(s), cycle.time, cycle.throttle, cycle.brake,
+                           cycle.gear, cycle.road_grade, dt, n_steps, every, coarse, out)
+    else:
+        rows = K.run(p, tab, s, cycle.time, cycle.throttle, cycle.brake, cycle.gear,
+                     cycle.road_grade, dt, n_steps, every, out)
+    return result_from_rows(out[:rows], physics_rate_hz, energy_terms(p, s, stored0))
+
+
+def result_from_rows(out, physics_rate_hz: float, energy: dict) -> SimResult:
+    """A :class:`SimResult` of the kernel's output rows (:func:`kernel.record`)."""
     # the time of step n is n / physics_rate_hz, correctly rounded (n * dt carries float noise)
     time_s = np.rint(out[:, 0] * physics_rate_hz) / physics_rate_hz
     return SimResult(time=time_s, speed=out[:, 1], wheel_speed=out[:, 2],
                      tractive_force=out[:, 3], slip=out[:, 4], engine_speed=out[:, 5],
                      gear=out[:, 6].astype(np.int64), distance=out[:, 7],
                      acceleration=out[:, 8], front_wheel_speed=out[:, 9],
-                     rear_wheel_speed=out[:, 10], energy=_energy(p, s, stored0),
+                     rear_wheel_speed=out[:, 10], energy=energy,
                      fuel_rate_g_per_s=out[:, 11], fuel_g=out[:, 12],
                      battery_power_w=out[:, 13], battery_soc=out[:, 14],
                      front_slip=out[:, 15], rear_slip=out[:, 16],

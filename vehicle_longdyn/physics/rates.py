@@ -37,3 +37,19 @@ def check_physics_rate(rate_hz, name: str = 'physics_rate_hz') -> float:
     if problem:
         raise ValueError(f'{name} = {rate_hz!r} is invalid: allowed {problem}')
     return float(rate_hz)
+
+
+#: the longest error-controlled step (``max_step_s``): the longest at which the numerics are
+#: verified
+MAX_STEP_S = 1.0 / MIN_PHYSICS_RATE_HZ
+
+
+def coarse_steps(max_step_s, physics_rate_hz: float) -> int:
+    """Physics steps in the longest error-controlled step (0: fixed steps), or ValueError."""
+    steps = max_step_s * physics_rate_hz if isinstance(max_step_s, (int, float)) else math.nan
+    if isinstance(max_step_s, bool) or not (math.isfinite(steps) and
+                                            0.0 <= max_step_s <= MAX_STEP_S + 1e-12
+                                            and abs(steps - round(steps)) < 1e-9):
+        raise ValueError(f'max_step_s = {max_step_s!r} is invalid: allowed 0 (fixed steps) or '
+                         f'a whole number of physics steps up to {MAX_STEP_S:g} s')
+    return int(round(steps))

@@ -1,0 +1,358 @@
+"""The driver model's run loop, compiled like the kernel: one loop, no Python per step.
+
+:class:`~vehicle_longdyn.driver.controller.Driver` packs what the control law needs into flat
+arrays (:func:`pack_driver`: constants ``d``, per-gear ratios and efficiencies, the engine
+torque table over speed x throttle, the full-load curve and the road load over speed) and
+calls :func:`drive_loop`, which runs the control law of the controller's module docstring at
+every control instant and the kernel's steps in between, and writes the simulator's output
+rows at the output rate as it goes (the same rows :func:`~vehicle_longdyn.physics.model.simulate`
+writes when it replays the pedal cycle, to the bit). Plain Python when numba is absent or
+``VEHICLE_LONGDYN_JIT=0`` (same numbers).
+"""
+
+import numpy as np
+
+from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import state as ST
+from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics.layout import guard_cache, jit
+from vehicle_longdyn.physics.sources import full_load_torque, source_torque
+
+THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
+N_SPEEDS = 131          # engine speed grid of the torque tables, 0..max speed
+N_ROAD = 200            # vehicle speed grid of the road-load table
+STANDSTILL_M_PER_S = 0.05
+MOVING_TARGET_M_PER_S = 0.01
+UPSHIFT_RESERVE = 0.8       # an upshift may use at most this share of the allowed force
+DOWNSHIFT_HEADROOM = 0.92   # a downshift lands below this share of the upshift speed
+KICKDOWN_WOT_S = 0.5        # full throttle this long lets the speed error choose the gear
+
+(R, MANUAL, N_GEARS, ETA_REV, J_ENGINE, W_LAUNCH, W_MAX, W_DOWN, W_UP_MIN, W_UP_MAX,
+ BRAKE_MAX, M_NEUTRAL, KP, KI, I_LIMIT, PREVIEW, LAUNCH_PREVIEW, BRAKE_BAND, HOLD_BRAKE,
+ MARGIN, DWELL, N_LOOK, GRADE_FORCE, DT_CTRL, STANDSTILL, MOVING, RESERVE, HEADROOM,
+ KICKDOWN_S, N_CONST) = range(30)
+
+
+@jit
+def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot):
+    """Source torque over (speed, throttle) and the full-load torque over speed, N m."""
+    for i in range(w_grid.shape[0]):
+        w = w_grid[i]
+        for j in range(thr_grid.shape[0]):
+            torque[i, j] = source_torque(p, tab, thr_grid[j], 0.0, w, 0.0, 0.0)
+        wot[i] = full_load_torque(p, tab, w)
+
+
+@jit
+def m_eq(d, ratios, gear):
+    """Equivalent mass in ``gear`` (3.130-3.132); neutral when gear is 0."""
+    if gear < 1:
+        return d[M_NEUTRAL]
+    n = ratios[gear - 1]
+    return d[M_NEUTRAL] + d[J_ENGINE] * n * n / d[R] ** 2
+
+
+@jit
+def torque_row(d, w_grid, torque, w, row):
+    """Engine torque over the throttle grid at speed w, into ``row``."""
+    w = min(max(w, 0.0), d[W_MAX])
+    j = min(int(w / w_grid[1]), w_grid.shape[0] - 2)
+    q = (w - w_grid[j]) / w_grid[1]
+    for i in range(row.shape[0]):
+        row[i] = (1.0 - q) * torque[j, i] + q * torque[j + 1, i]
+
+
+@jit
+def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
+    """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
+    torque_row(d, w_grid, torque, w, row)
+    for i in range(1, row.shape[0]):
+        row[i] = max(row[i], row[i - 1])
+    return np.interp(torque_nm, row, thr_grid)
+
+
+@jit
+def wot_force(d, ratios, eta, w_grid, wot, gear, v):
+    """Full-load tractive force in gear at speed v, N (3.195-3.196); 0 beyond max rpm."""
+    w_kin = ratios[gear - 1] * v / d[R]
+    if w_kin >= d[W_MAX]:
+        return 0.0
+    w = max(w_kin, d[W_LAUNCH])
+    t = np.interp(w, w_grid, wot)
+    return eta[gear - 1] * ratios[gear - 1] * t / d[R]
+
+
+@jit
+def coast_torque_w(d, ratios, eta, w_grid, torque, gear, v):
+    """Wheel torque at closed throttle in gear (reverse flow, 3.197-3.199), N m."""
+    if gear < 1:
+        return 0.0
+    n = ratios[gear - 1]
+    w_kin = n * v / d[R]
+    if w_kin < d[W_LAUNCH]:
+        return 0.0               # slipping launch clutch passes only positive torque
+    w = min(max(w_kin, 0.0), d[W_MAX])
+    j = min(int(w / w_grid[1]), w_grid.shape[0] - 2)
+    q = (w - w_grid[j]) / w_grid[1]
+    t = (1.0 - q) * torque[j, 0] + q * torque[j + 1, 0]
+    return n * t / d[ETA_REV] if t < 0.0 else eta[gear - 1] * n * t
+
+
+@jit
+def best_gear(d, ratios, eta, w_grid, wot, v, force_n, current):
+    """Highest gear at or above the minimum upshift speed able to deliver ``force_n`` with
+    the torque margin, else the strongest gear; a downshift must land below the downshift
+    headroom of the upshift speed (no up-down chatter at the limit)."""
+    best = -1
+    strongest, strongest_force = 1, -1.0
+    for g in range(int(d[N_GEARS]), 0, -1):
+        w = ratios[g - 1] * v / d[R]
+        w_cap = d[W_UP_MAX] * (d[HEADROOM] if g < current else 1.0)
+        if w > w_cap:
+            continue
+        f = wot_force(d, ratios, eta, w_grid, wot, g, v)
+        if f > strongest_force:
+            strongest, strongest_force = g, f
+        if g > 1 and w < (d[W_UP_MIN] if best < 0 else d[W_DOWN]):
+            continue
+        if force_n <= d[MARGIN] * f:
+            best = g
+            break
+    if best < 0 and strongest_force < 0.0:
+        return max(current, 1)
+    return strongest if best < 0 else best
+
+
+@jit
+def choose_gear(d, ratios, eta, w_grid, wot, gear, v, force_n, braking, since_shift_s,
+                force_ahead_n):
+    """Manual gear for the next control period (0 = neutral); ``force_ahead_n`` is the
+    largest demand of the target over the look-ahead (a voluntary upshift must cover it)."""
+    if gear < 1:
+        if braking or force_n <= 0.0:
+            return 0
+        return best_gear(d, ratios, eta, w_grid, wot, v, force_n, 0)
+    w = ratios[gear - 1] * v / d[R]
+    if braking:
+        if w < d[W_DOWN] and gear == 1:
+            return 0
+        if w < d[W_DOWN]:
+            return 0 if v * ratios[0] / d[R] < d[W_DOWN] else gear
+        return gear
+    capable = force_n <= d[MARGIN] * wot_force(d, ratios, eta, w_grid, wot, gear, v)
+    if w > d[W_UP_MAX] or (w < d[W_DOWN] and gear > 1) or not capable:
+        return best_gear(d, ratios, eta, w_grid, wot, v, force_n, gear)
+    if since_shift_s < d[DWELL]:
+        return gear
+    ahead = max(force_n, force_ahead_n)
+    best = best_gear(d, ratios, eta, w_grid, wot, v, ahead / d[RESERVE], gear)
+    return best if best > gear else gear
+
+
+@jit
+def engaged_gear(s):
+    """The gear engaged now (0 in neutral and during a shift), as the simulator reports it."""
+    return int(s[ST.GEAR]) if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0
+
+
+#: slots of the control law's memory ``cs`` (the controller's ``ControlState``)
+CS_INTEGRAL, CS_BRAKING, CS_GEAR, CS_SINCE_SHIFT, CS_WOT, N_CS = range(6)
+#: slots of the target samples ``refs`` one period needs: v_ref at t, t + launch preview,
+#: t + preview, t + preview + dt, then at t + 0.5 i for the upshift look-ahead (i < N_LOOK)
+REF_NOW, REF_LAUNCH, REF_PRE0, REF_PRE1, REF_LOOK = range(5)
+
+
+@jit
+def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs, v,
+            engaged, refs):
+    """The control law of one period (the controller's module docstring): throttle, brake
+    and gear for measured speed ``v`` and engaged gear ``engaged``, the target samples
+    ``refs`` (:func:`ref_times`); ``cs`` is updated for the next period."""
+    dtc = d[DT_CTRL]
+    r = d[R]
+    manual = d[MANUAL] > 0.5
+    n_gears = int(d[N_GEARS])
+    e = refs[REF_NOW] - v
+    target_ahead = max(refs[REF_LAUNCH], refs[REF_PRE1])
+    if v < d[STANDSTILL] and target_ahead < d[MOVING]:
+        # standstill: neutral, brake held, integrator reset
+        cs[CS_INTEGRAL] = 0.0
+        cs[CS_BRAKING] = 1.0
+        if cs[CS_GEAR] != 0:
+            cs[CS_SINCE_SHIFT] = 0.0
+        cs[CS_GEAR] = 0.0
+        cs[CS_SINCE_SHIFT] += dtc
+        return 0.0, d[HOLD_BRAKE], 0
+    braking = cs[CS_BRAKING] > 0.5
+    gear_cmd = int(cs[CS_GEAR])
+    a_ff = (refs[REF_PRE1] - refs[REF_PRE0]) / dtc
+    a_cmd = a_ff + d[KP] * e + d[KI] * cs[CS_INTEGRAL]
+    g_model = engaged if engaged > 0 else gear_cmd
+    if not manual:
+        g_model = max(engaged, 1)
+    road_n = np.interp(v, v_grid, road) + d[GRADE_FORCE] * (1.0 if v > 0 else 0.0)
+    force = m_eq(d, ratios, g_model) * a_cmd + road_n
+    # the gear is chosen for what the trace asks (feedforward), not for transient
+    # errors; a sustained full throttle (the error does not close) kicks down
+    force_gear = m_eq(d, ratios, g_model) * a_ff + road_n
+    if cs[CS_WOT] >= d[KICKDOWN_S]:
+        force_gear = max(force_gear, force)
+    shifting = manual and gear_cmd > 0 and engaged != gear_cmd and engaged == 0 \
+        and cs[CS_SINCE_SHIFT] > 0.0
+    if manual and not shifting:
+        n_look = int(d[N_LOOK])
+        v_max = refs[REF_LOOK]
+        a_max = -np.inf
+        for i in range(1, n_look):
+            a_max = max(a_max, refs[REF_LOOK + i] - refs[REF_LOOK + i - 1])
+            v_max = max(v_max, refs[REF_LOOK + i])
+        a_look = a_max / 0.5 if n_look > 1 else 0.0
+        force_ahead = m_eq(d, ratios, gear_cmd + 1 if gear_cmd < n_gears else gear_cmd) \
+            * a_look + np.interp(v_max, v_grid, road)
+        new_gear = choose_gear(d, ratios, eta, w_grid, wot, gear_cmd, v, force_gear, braking,
+                               cs[CS_SINCE_SHIFT], force_ahead)
+        if new_gear != gear_cmd:
+            gear_cmd = new_gear
+            cs[CS_SINCE_SHIFT] = 0.0
+    elif not manual:
+        gear_cmd = 1
+    cs[CS_GEAR] = gear_cmd
+    in_gear = (engaged == gear_cmd and gear_cmd > 0) if manual else engaged > 0
+    g_now = engaged if not manual else gear_cmd
+    coast_w = coast_torque_w(d, ratios, eta, w_grid, torque, g_now, v) if in_gear else 0.0
+    need_w = force * r
+    if braking and need_w > coast_w:
+        braking = False
+    elif not braking and need_w < coast_w - d[BRAKE_BAND] * r:
+        braking = True
+    cs[CS_BRAKING] = 1.0 if braking else 0.0
+    throttle = 0.0
+    brake = 0.0
+    if braking:
+        # (a vehicle without brakes gets the pedal floored, to no effect)
+        brake = min(max((coast_w - need_w) / d[BRAKE_MAX], 0.0), 1.0) \
+            if d[BRAKE_MAX] > 0.0 else 1.0
+    elif in_gear or (manual and gear_cmd > 0 and engaged == 0
+                     and ratios[gear_cmd - 1] * v / r < d[W_LAUNCH]):
+        n = ratios[g_now - 1]
+        w = max(ratios[g_now - 1] * v / r, d[W_LAUNCH])
+        if need_w > 0:
+            te = need_w / (eta[g_now - 1] * n)              # (3.195-3.196)
+        else:
+            te = need_w * d[ETA_REV] / n                    # (3.197-3.199)
+        throttle = min(max(throttle_for(d, w_grid, torque, thr_grid, te, w, row), 0.0), 1.0)
+    # anti-windup: integrate only when the actuators can act on the error
+    saturated = (throttle >= 1.0 and e > 0) or (brake >= 1.0 and e < 0)
+    interrupted = manual and gear_cmd > 0 and not in_gear and not braking
+    if not saturated and not interrupted:
+        integral = cs[CS_INTEGRAL] + e * dtc
+        lim = d[I_LIMIT] / d[KI] if d[KI] > 0 else 0.0
+        cs[CS_INTEGRAL] = min(max(integral, -lim), lim)
+    cs[CS_WOT] = cs[CS_WOT] + dtc if throttle >= 1.0 else 0.0
+    cs[CS_SINCE_SHIFT] += dtc
+    return throttle, brake, gear_cmd
+
+
+@jit
+def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, cs,
+               tt, vt, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
+               w_eng, g_eng):
+    """Drive the speed cycle (tt, vt) for ``n_ctrl`` control periods of ``per`` physics
+    steps of ``dt`` from the control memory ``cs``; pedals into thr/brk/gears,
+    control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
+    into ``out``; ``coarse`` > 1 lets the physics take error-controlled steps of up to
+    ``coarse`` steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
+    of output rows."""
+    dtc = d[DT_CTRL]
+    t0 = tt[0]
+    row = np.zeros(thr_grid.shape[0])
+    work = np.empty_like(s)
+    n_look = int(d[N_LOOK])
+    refs = np.empty(REF_LOOK + n_look)
+    K.record(p, s, dt, out, 0)
+    n_rows = 1
+    for k in range(n_ctrl + 1):
+        t = k * dtc
+        speed[k] = s[ST.V]
+        w_eng[k] = s[ST.WE]
+        g_eng[k] = engaged_gear(s)
+        if k == n_ctrl:
+            break
+        # the target where the control law reads it (pedal time 0 = the cycle's first sample)
+        refs[REF_NOW] = np.interp(t + t0, tt, vt)
+        refs[REF_LAUNCH] = np.interp(t + d[LAUNCH_PREVIEW] + t0, tt, vt)
+        refs[REF_PRE0] = np.interp(t + d[PREVIEW] + t0, tt, vt)
+        refs[REF_PRE1] = np.interp(t + d[PREVIEW] + dtc + t0, tt, vt)
+        for i in range(n_look):
+            refs[REF_LOOK + i] = np.interp(t + i * 0.5 + t0, tt, vt)
+        throttle, brake, gear_cmd = control(d, ratios, eta, w_grid, torque, wot, v_grid, road,
+                                            thr_grid, row, cs, s[ST.V], engaged_gear(s), refs)
+        thr[k] = throttle
+        brk[k] = brake
+        gears[k] = gear_cmd
+        n_rows = stepper.advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade,
+                                           dt, per, out_every, coarse, out, n_rows)
+    return n_rows
+
+
+def pack_driver(config, params, p, tab):
+    """The driver's constants and tables for :func:`drive_loop`:
+    ``(d, ratios, eta, w_grid, torque, wot, v_grid, road)``."""
+    from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
+    from vehicle_longdyn.physics import road_load, sources
+    veh = config.vehicle
+    ng = config.n_gears
+    ratios = np.array([config.overall_ratio(g) for g in range(1, ng + 1)])
+    eta = np.array([config.gear_efficiency(g) for g in range(1, ng + 1)])
+    source = sources.source_of(config)
+    launch = source.launch_speed_rad_per_s(config)
+    w_max = source.max_speed_rad_per_s(config)
+    d = np.zeros(N_CONST)
+    d[R] = veh.wheel_radius
+    d[MANUAL] = 1.0 if config.gearbox.mode == 'manual' else 0.0
+    d[N_GEARS] = ng
+    d[ETA_REV] = config.driveline.efficiency_reverse
+    d[J_ENGINE] = source.inertia_kg_m2(config)
+    d[W_LAUNCH] = launch
+    d[W_MAX] = w_max
+    d[W_DOWN] = max(config.gearbox.downshift_rpm * RPM_TO_RAD_PER_S, 1.05 * launch)
+    d[W_UP_MIN] = max(params.upshift_min_rpm * RPM_TO_RAD_PER_S, d[W_DOWN] * 1.1)
+    d[W_UP_MAX] = min(config.gearbox.upshift_rpm * RPM_TO_RAD_PER_S, 0.97 * w_max)
+    d[BRAKE_MAX] = config.brakes.max_torque
+    j_wheels = config.wheels.front_axle_inertia + config.wheels.rear_axle_inertia
+    j_out = config.gearbox.output_inertia * config.gearbox.final_drive ** 2
+    d[M_NEUTRAL] = veh.mass + (j_wheels + j_out) / veh.wheel_radius ** 2    # (3.172)
+    d[KP] = params.kp_per_s
+    d[KI] = params.ki_per_s2
+    d[I_LIMIT] = params.integral_limit_m_per_s2
+    d[PREVIEW] = params.preview_s
+    d[LAUNCH_PREVIEW] = params.launch_preview_s
+    d[BRAKE_BAND] = params.brake_band_n
+    d[HOLD_BRAKE] = params.hold_brake
+    d[MARGIN] = params.torque_margin
+    d[DWELL] = params.shift_dwell_s
+    d[N_LOOK] = len(np.arange(0.0, params.upshift_look_ahead_s + 1e-9, 0.5))
+    d[DT_CTRL] = 1.0 / params.control_rate_hz
+    d[STANDSTILL] = STANDSTILL_M_PER_S
+    d[MOVING] = MOVING_TARGET_M_PER_S
+    d[RESERVE] = UPSHIFT_RESERVE
+    d[HEADROOM] = DOWNSHIFT_HEADROOM
+    d[KICKDOWN_S] = KICKDOWN_WOT_S
+    w_grid = np.linspace(0.0, w_max, N_SPEEDS)
+    torque = np.empty((N_SPEEDS, THROTTLE_GRID.size))
+    wot = np.empty(N_SPEEDS)
+    fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot)
+    v_top = w_max * veh.wheel_radius / min(ratios.min(), 1e9) * 1.05 + 1.0
+    v_grid = np.linspace(0.0, v_top, N_ROAD)
+    road = np.empty(N_ROAD)
+    for i in range(N_ROAD):
+        road[i] = road_load.total(p, v_grid[i], 0.0)        # (3.37), flat road
+    return d, ratios, eta, w_grid, torque, wot, v_grid, road
+
+
+def set_grade_force(d, grade_force_n):
+    """The grade force (m g sin(atan(grade)), N) the control law adds to the road load."""
+    d[GRADE_FORCE] = grade_force_n
+
+
+guard_cache()   # the loop embeds the kernel: drop its cached code when the physics changed
