@@ -18,13 +18,20 @@ whenever the count is a multiple of ``out_every``, exactly as
   checkpoint and the macro step is redone in fine steps, so launches, shifts, lock-up, stops
   and slip events are resolved at the reference rate, at the step where the reference puts
   them. The output grid is kept: every row is at a multiple of ``out_every`` fine steps.
+  With actuator dynamics on (their dead time counts fine steps) the steps stay fixed.
 """
 
+from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import gearbox as GB
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics.layout import jit
 from vehicle_longdyn.physics.sources import common as SC
+
+# the actuators' pedal history: two consecutive blocks of the state
+_HISTORY_START = min(AC.THROTTLE_BUF, AC.BRAKE_BUF)
+_HISTORY_END = max(AC.THROTTLE_BUF, AC.BRAKE_BUF) + AC.DELAY_CAPACITY
+assert _HISTORY_END - _HISTORY_START == 2 * AC.DELAY_CAPACITY
 
 #: largest |slip| a macro step may start or end with (the tyres' near-linear range)
 SLIP_SMOOTH = 0.02
@@ -72,6 +79,13 @@ def _smooth(p, c, s):
 
 
 @jit
+def _copy(src, dst):
+    """The state without the actuators' pedal history (unused while they are off)."""
+    dst[:_HISTORY_START] = src[:_HISTORY_START]
+    dst[_HISTORY_END:] = src[_HISTORY_END:]
+
+
+@jit
 def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, out, n_rows):
     """``n_steps`` fixed steps under held inputs; returns the number of rows written so far."""
     for _ in range(n_steps):
@@ -87,7 +101,8 @@ def advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade, dt, n_s
                       out_every, coarse, out, n_rows):
     """Advance ``n_steps`` fine steps of ``dt`` under held inputs (module docstring);
     ``work`` is scratch space of the state's size. Returns the number of rows written."""
-    if coarse <= 1:
+    if coarse <= 1 or p[AC.ACTIVE] > 0.5:
+        # actuator dynamics count their dead time in fine steps: fixed steps then
         return _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every,
                      out, n_rows)
     left = n_steps
@@ -95,7 +110,7 @@ def advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade, dt, n_s
         done = int(s[ST.NSTEP])
         m = min(coarse, left, out_every - done % out_every)
         if m > 1:
-            work[:] = s
+            _copy(s, work)
             K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
             s[ST.NSTEP] = done + m
             if _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd):
@@ -104,7 +119,7 @@ def advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade, dt, n_s
                     n_rows += 1
                 left -= m
                 continue
-            s[:] = work
+            _copy(work, s)
         n_rows = _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, m, out_every, out,
                        n_rows)
         left -= m
