@@ -308,7 +308,7 @@ def pack_driver(config, params, p, tab):
     launch = source.launch_speed_rad_per_s(config)
     w_max = source.max_speed_rad_per_s(config)
     d = np.zeros(N_CONST)
-    d[R] = veh.wheel_radius
+    d[R] = veh.wheel_radius_m
     d[MANUAL] = 1.0 if config.gearbox.mode == 'manual' else 0.0
     d[N_GEARS] = ng
     d[ETA_REV] = config.driveline.efficiency_reverse
@@ -318,10 +318,10 @@ def pack_driver(config, params, p, tab):
     d[W_DOWN] = max(config.gearbox.downshift_rpm * RPM_TO_RAD_PER_S, 1.05 * launch)
     d[W_UP_MIN] = max(params.upshift_min_rpm * RPM_TO_RAD_PER_S, d[W_DOWN] * 1.1)
     d[W_UP_MAX] = min(config.gearbox.upshift_rpm * RPM_TO_RAD_PER_S, 0.97 * w_max)
-    d[BRAKE_MAX] = config.brakes.max_torque
-    j_wheels = config.wheels.front_axle_inertia + config.wheels.rear_axle_inertia
-    j_out = config.gearbox.output_inertia * config.gearbox.final_drive ** 2
-    d[M_NEUTRAL] = veh.mass + (j_wheels + j_out) / veh.wheel_radius ** 2    # (3.172)
+    d[BRAKE_MAX] = config.brakes.max_torque_nm
+    j_wheels = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
+    j_out = config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2
+    d[M_NEUTRAL] = veh.mass_kg + (j_wheels + j_out) / veh.wheel_radius_m ** 2    # (3.172)
     d[KP] = params.kp_per_s
     d[KI] = params.ki_per_s2
     d[I_LIMIT] = params.integral_limit_m_per_s2
@@ -342,7 +342,7 @@ def pack_driver(config, params, p, tab):
     torque = np.empty((N_SPEEDS, THROTTLE_GRID.size))
     wot = np.empty(N_SPEEDS)
     fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot)
-    v_top = w_max * veh.wheel_radius / min(ratios.min(), 1e9) * 1.05 + 1.0
+    v_top = w_max * veh.wheel_radius_m / min(ratios.min(), 1e9) * 1.05 + 1.0
     v_grid = np.linspace(0.0, v_top, N_ROAD)
     road = np.empty(N_ROAD)
     for i in range(N_ROAD):

@@ -194,7 +194,7 @@ class Driver:
          self.v_grid, self.road_table) = C.pack_driver(config, params, self._p, self._tab)
         d = self._d
         self.r = float(d[C.R])
-        self.mass = config.vehicle.mass
+        self.mass = config.vehicle.mass_kg
         self.eta_rev = float(d[C.ETA_REV])
         self.engine_inertia = float(d[C.J_ENGINE])
         self.launch_rad_per_s = float(d[C.W_LAUNCH])
@@ -328,7 +328,7 @@ class Driver:
         coarse = coarse_steps(p.max_step_s, rate)
         n_ctrl = int(math.floor((tt[-1] - tt[0]) / dt_ctrl + 1e-9))
         grade = float(road_grade)
-        C.set_grade_force(self._d, self.mass * self.config.environment.gravity
+        C.set_grade_force(self._d, self.mass * self.config.environment.gravity_m_per_s2
                           * math.sin(math.atan(grade)))
         s = initial_state(self._p, self._tab)
         stored0 = K.system_energy(self._p, s)
