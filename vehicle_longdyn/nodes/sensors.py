@@ -7,6 +7,10 @@ its variance), the stamped ``velocity`` (TwistStamped), ``accel`` (AccelStamped)
 ``wrench`` (WrenchStamped, force x = tractive force), and the true values on
 ``~/ground_truth/<output>``. A stamp is the time the value was true; an output with latency
 is published that many ticks later (nothing until then).
+
+The stamped and ground-truth topics are published only while they have a subscriber (a
+publish costs about as much as the physics of a tick; nobody sees the difference, since a
+message without a subscriber goes nowhere).
 """
 
 from __future__ import annotations
@@ -65,8 +69,9 @@ class SensedOutputs:
                 'acceleration': state.acceleration, 'tractive_force': state.tractive_force,
                 'engine_speed': state.engine_speed, 'slip': state.slip}
         for name, (pub, msg) in self._truth.items():
-            msg.data = float(true[name])
-            pub.publish(msg)
+            if pub.get_subscription_count():
+                msg.data = float(true[name])
+                pub.publish(msg)
         due = self.model.sample(tick_ns, true, {'speed': float(state.distance)})
         # Messages are reused: publish() serialises synchronously.
         for name, (pub, msg) in self._plain.items():
@@ -81,16 +86,17 @@ class SensedOutputs:
             odom.pose.pose.position.x = speed.extra
             odom.twist.twist.linear.x = speed.value
             self._pub_odom.publish(odom)
-            _stamp(self._velocity.header, speed.stamp_ns)
-            self._velocity.twist.linear.x = speed.value
-            self._pub_velocity.publish(self._velocity)
+            if self._pub_velocity.get_subscription_count():
+                _stamp(self._velocity.header, speed.stamp_ns)
+                self._velocity.twist.linear.x = speed.value
+                self._pub_velocity.publish(self._velocity)
         accel = due.get('acceleration')
-        if accel is not None:
+        if accel is not None and self._pub_accel.get_subscription_count():
             _stamp(self._accel.header, accel.stamp_ns)
             self._accel.accel.linear.x = accel.value
             self._pub_accel.publish(self._accel)
         force = due.get('tractive_force')
-        if force is not None:
+        if force is not None and self._pub_wrench.get_subscription_count():
             _stamp(self._wrench.header, force.stamp_ns)
             self._wrench.wrench.force.x = force.value
             self._pub_wrench.publish(self._wrench)
