@@ -196,8 +196,8 @@ def configs(draw):
     out['physics_rate_hz'] = draw(bounded(node_meta))
     # dead times within what the delay line holds at this rate (longer ones are refused)
     longest = (DELAY_CAPACITY - 1) / out['physics_rate_hz']
-    for name, key in (('engine', 'torque_dead_time'), ('motor', 'torque_dead_time'),
-                      ('brakes', 'dead_time')):
+    for name, key in (('engine', 'torque_dead_time_s'), ('motor', 'torque_dead_time_s'),
+                      ('brakes', 'dead_time_s')):
         out[name][key] = min(out[name][key], longest)
     return out
 
