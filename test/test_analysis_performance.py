@@ -239,13 +239,21 @@ def test_optimal_shifts_minimise_the_time_without_shift_losses():
         other = [min(v * scale, LIMITER_START * kinematic_speed_m_per_s(config, g + 1))
                  if math.isfinite(v) else v for g, v in enumerate(best)]
         assert wot_run(config, shift_speeds_m_per_s=other).time_to_target_s > t_best
-    # at a crossing the two gears accelerate alike
+    # at a crossing the two gears accelerate alike (m_eq by hand, 3.130-3.132)
     curves = _Curves(config)
+    r = config.vehicle.wheel_radius
+
+    def m_eq(g):
+        return config.vehicle.mass + (config.wheels.front_axle_inertia
+                                      + config.wheels.rear_axle_inertia
+                                      + config.gearbox.output_inertia
+                                      * config.gearbox.final_drive ** 2
+                                      + config.engine.inertia * config.overall_ratio(g) ** 2) \
+            / r ** 2
     for s in shifts:
         if s.limit == 'crossing':
             v = s.speed_m_per_s
-            a = [(curves.force(g, v) - curves.road_load(v))
-                 / equivalent_mass(config, g).equivalent_mass_kg
+            a = [(curves.force(g, v) - curves.road_load(v)) / m_eq(g)
                  for g in (s.from_gear, s.to_gear)]
             assert abs(a[0] - a[1]) < 1e-9
 

@@ -48,7 +48,7 @@ def mf_peak(t, fz_n, mu=1.0):
 def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     c = cfg(**{'brakes.max_torque': 60000.0, 'initial.speed': 30.0})
     v, t = c.vehicle, c.tyre
-    m, g, h, wb = v.mass_kg, c.environment.gravity_m_per_s2, v.cg_height_m, v.wheelbase_m
+    m, g, h, wb = v.mass, c.environment.gravity, v.cg_height, v.wheelbase
     cyc = PedalCycle(time=[0.0, 5.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
                      road_grade=[0.0, 0.0])
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
@@ -56,7 +56,7 @@ def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     assert np.all(res.front_wheel_speed[k - 5:k + 5] == 0.0)          # both axles locked
     assert np.all(res.rear_wheel_speed[k - 5:k + 5] == 0.0)
     speed = res.speed[k]
-    road = (c.rolling_resistance.f0 + c.rolling_resistance.f1_s_per_m * speed) * m * g \
+    road = (c.rolling_resistance.f0 + c.rolling_resistance.f1 * speed) * m * g \
         + c.aero_coefficient * speed ** 2
 
     def balance(decel):       # m a = 2 F(-1, Fz_f / 2) + 2 F(-1, Fz_r / 2) - F_R; a = -decel
@@ -67,17 +67,23 @@ def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     assert abs(-res.acceleration[k] - decel) / decel < 2e-3     # load transfer lags a step
 
 
-def _adhesion_grade_by_hand(c):
+def _adhesion_grade_by_hand(c, speed=0.0):
+    """The steepest grade the driven axle's two tyres can climb at a steady ``speed``: their
+    peak 2 D(Fz / 2) (static load on the grade, no acceleration) against the grade, the
+    rolling resistance and the drag at that speed."""
     v, t = c.vehicle, c.tyre
-    m, g, ff, tr = v.mass_kg, c.environment.gravity_m_per_s2, v.front_axle_load_fraction, \
-        v.cg_height_m / v.wheelbase_m
-    f0 = c.rolling_resistance.f0
+    m, g, ff, tr = v.mass, c.environment.gravity, v.front_axle_load_fraction, \
+        v.cg_height / v.wheelbase
+    rr = c.rolling_resistance.f0 + c.rolling_resistance.f1 * speed
+    mu = c.road.friction_scale
+    drag = c.aero_coefficient * speed ** 2
 
     def margin(theta):
         front = m * g * (math.cos(theta) * ff - math.sin(theta) * tr)
         rear = m * g * math.cos(theta) - front
         load = front if v.driven_axle == 'front' else rear
-        return 2 * mf_peak(t, load / 2) - m * g * (math.sin(theta) + f0 * math.cos(theta))
+        return 2 * mf_peak(t, load / 2, mu) - m * g * (math.sin(theta) + rr * math.cos(theta)) \
+            - drag
     return math.tan(brentq(margin, 0.0, 1.2, xtol=1e-14))
 
 
@@ -93,12 +99,36 @@ def test_adhesion_limited_gradeability_of_fwd_and_rwd(axle):
     assert rwd > fwd
 
 
+@pytest.mark.parametrize('axle', ['front', 'rear'])
+def test_adhesion_limited_gradeability_in_the_simulator(axle):
+    """The simulator climbs at 97 % of the hand-computed adhesion grade with some throttle and
+    at 103 % with none (the driven wheels spin past the MF peak): FWD and RWD, mu 0.5."""
+    v0 = 3.0
+    c = cfg(**{'vehicle.driven_axle': axle, 'road.friction_scale': 0.5,
+               'initial.speed': v0, 'initial.gear': 1, 'gearbox.mode': 'manual'})
+    limit = _adhesion_grade_by_hand(c, v0)
+    assert 0.1 < limit < 0.4                          # adhesion-, not torque-limited here
+
+    # throttles over the whole pedal, finely where the wheel torque is near r 2 D
+    throttles = np.union1d(np.linspace(0.05, 1.0, 20), np.linspace(0.3, 0.6, 101))
+
+    def best_gain(grade):
+        gains = []
+        for throttle in throttles:
+            sim = Simulator(c)
+            sim.advance(3000, throttle, 0.0, 1, grade)       # 3 s
+            gains.append(sim.state.speed - v0)
+        return max(gains)
+    assert best_gain(0.97 * limit) > 0.0
+    assert best_gain(1.03 * limit) < 0.0
+
+
 @pytest.mark.parametrize('grade', [0.01, 0.05])
 def test_full_throttle_launch_on_ice_creeps_or_rolls_back_as_the_closed_form_says(grade):
     mu = 0.1
     c = cfg(**{'road.friction_scale': mu})
     v, t = c.vehicle, c.tyre
-    m, g = v.mass_kg, c.environment.gravity_m_per_s2
+    m, g = v.mass, c.environment.gravity
     theta = math.atan(grade)
     cyc = PedalCycle(time=[0.0, 1.0, 1.5, 8.0], throttle=[0.0, 0.0, 1.0, 1.0],
                      brake=[1.0, 1.0, 0.0, 0.0], gear=[0, 1, 1, 1], road_grade=[grade] * 4)
@@ -119,13 +149,13 @@ def test_full_throttle_launch_on_ice_creeps_or_rolls_back_as_the_closed_form_say
 def test_dynamic_load_transfer_while_accelerating_and_braking(throttle, brake):
     c = cfg(**{'initial.speed': 15.0, 'initial.gear': 2})
     v = c.vehicle
-    m, g = v.mass_kg, c.environment.gravity_m_per_s2
+    m, g = v.mass, c.environment.gravity
     sim = Simulator(c)
     sim.advance(300, throttle, brake, 2, 0.0)
     a_prev = sim.state.acceleration
     sim.advance(1, throttle, brake, 2, 0.0)
     st = sim.state
-    transfer = m * a_prev * v.cg_height_m / v.wheelbase_m                # m a h / L
+    transfer = m * a_prev * v.cg_height / v.wheelbase                # m a h / L
     assert abs(transfer) > 0.04 * m * g                               # a real transfer
     assert st.front_normal_load == pytest.approx(m * g * v.front_axle_load_fraction - transfer,
                                                  rel=1e-9)
@@ -187,7 +217,7 @@ def test_the_stop_sample_reports_no_slip_and_the_holding_force(rate):
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
     k = np.flatnonzero(res.speed == 0.0)[0]           # the sample where it stops
     assert res.slip[k] == 0.0 and res.front_slip[k] == 0.0 and res.rear_slip[k] == 0.0
-    hold = c.vehicle.mass_kg * c.environment.gravity_m_per_s2 * math.sin(math.atan(grade))
+    hold = c.vehicle.mass * c.environment.gravity * math.sin(math.atan(grade))
     assert res.tractive_force[k] == pytest.approx(hold, rel=1e-9)  # the brakes hold m g sin
     assert np.all(np.diff(res.distance) >= 0.0)
 
@@ -262,8 +292,8 @@ def test_constant_efficiency_on_the_fixed_throttle_car_matches_the_closed_form(e
     res = simulate(c, constant_inputs(60.0, throttle=1.0, gear=1), output_rate_hz=1000.0)
     ratios = [c.overall_ratio(g) for g in range(1, c.n_gears + 1)]
     # T_w = eta n T (3.196): the closed form of the constant-torque car with torque eta T
-    ends = ctp_gear_ends(torque=eta * 150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius_m,
-                         mass=c.vehicle.mass_kg, f0=c.road_load_f0_n, c=c.aero_coefficient,
+    ends = ctp_gear_ends(torque=eta * 150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius,
+                         mass=c.vehicle.mass, f0=c.road_load_f0_n, c=c.aero_coefficient,
                          max_rpm=c.engine.max_rpm)
     for gear, end in enumerate(ends[:-1], start=1):
         k = int(np.flatnonzero(res.gear == gear)[-1])
@@ -273,7 +303,7 @@ def test_constant_efficiency_on_the_fixed_throttle_car_matches_the_closed_form(e
 
 def _loss_torque_at_wheels(c, gear, t_source, w_wheel):
     """n T_c - T_w from a one-step simulation, the energy book: L_DL / (w_mid dt)."""
-    r = c.vehicle.wheel_radius_m
+    r = c.vehicle.wheel_radius
     c = config_from_flat({'tyre.model': 'rigid', 'vehicle.wheelbase': 0.0,
                           'initial.speed': w_wheel * r, 'initial.gear': gear,
                           'engine.part_throttle': 'map', 'engine.map_throttles': [0.0, 1.0],
@@ -313,6 +343,49 @@ def test_dry_loss_grows_with_torque_only_and_viscous_loss_with_speed_only():
     for t_source, w in ((40.0, 20.0), (160.0, 60.0)):
         assert _loss_torque_at_wheels(drag, 3, t_source, w) == pytest.approx(
             n * 2.0 + n_f * 3.0 + 4.0, rel=1e-9)
+
+
+def _loss_power_w(c, t_source, w_wheel, gear=3):
+    """Driveline loss power over one step, W: the energy book's L_DL / dt."""
+    r = c.vehicle.wheel_radius
+    c = config_from_flat({'tyre.model': 'rigid', 'vehicle.wheelbase': 0.0,
+                          'initial.speed': w_wheel * r, 'initial.gear': gear,
+                          'engine.part_throttle': 'map', 'engine.map_throttles': [0.0, 1.0],
+                          'engine.map_speeds_rpm': [0.0, 30000.0],
+                          'engine.map_torques': [t_source] * 4}, c)
+    sim = Simulator(c, 100000.0)         # a short step: the speed barely moves within it
+    sim.advance(1, 1.0, 0.0, gear, 0.0)
+    return sim.energy()['driveline'] / sim.dt
+
+
+def test_figure_3_89_loss_power_against_speed_and_torque():
+    """Figure 3.89's behaviour as power: a dry (load-dependent) loss (1 - eta) n T w grows
+    in proportion to the torque and, at a given torque, to the speed; a viscous loss K w^2
+    does not depend on the torque and grows with the square of the speed."""
+    n = cfg().overall_ratio(3)
+    n_f = cfg().gearbox.final_drive
+    eta = cfg().gear_efficiency(3)
+    dry = cfg()
+    unit = {'driveline.efficiency_gearbox': [1.0], 'driveline.efficiency_final_drive': 1.0,
+            'driveline.efficiency_other': 1.0}
+    visc = cfg(**unit, **{'driveline.gearbox_viscous_coefficient': [0.004],
+                          'driveline.final_drive_viscous_coefficient': 0.02,
+                          'driveline.other_viscous_coefficient': 0.1})
+    k_wheel = n * n * 0.004 + n_f * n_f * 0.02 + 0.1
+    for w in (20.0, 40.0, 80.0):
+        for t in (40.0, 80.0, 160.0):
+            assert _loss_power_w(dry, t, w) == pytest.approx((1 - eta) * n * t * w, rel=1e-4)
+            assert _loss_power_w(visc, t, w) == pytest.approx(k_wheel * w * w, rel=1e-4)
+    # the shapes, by ratios: doubling the torque doubles the dry loss, leaves the viscous one
+    assert _loss_power_w(dry, 160.0, 40.0) / _loss_power_w(dry, 80.0, 40.0) == \
+        pytest.approx(2.0, rel=1e-4)
+    assert _loss_power_w(visc, 160.0, 40.0) / _loss_power_w(visc, 80.0, 40.0) == \
+        pytest.approx(1.0, rel=1e-4)
+    # doubling the speed doubles the dry loss at a given torque, quadruples the viscous one
+    assert _loss_power_w(dry, 80.0, 80.0) / _loss_power_w(dry, 80.0, 40.0) == \
+        pytest.approx(2.0, rel=1e-4)
+    assert _loss_power_w(visc, 80.0, 80.0) / _loss_power_w(visc, 80.0, 40.0) == \
+        pytest.approx(4.0, rel=1e-4)
 
 
 @pytest.mark.parametrize('rate', RATES_HZ)

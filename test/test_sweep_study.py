@@ -85,7 +85,7 @@ def test_sample_distributions():
     (dict(factors={'vehicle.mas': [1.0]}), ["'vehicle.mas'"]),
     (dict(factors={'vehicle.mass': [1400.0, -5.0]}), ['vehicle.mass = -5.0', '>= 1']),
     (dict(factors={'gearbox.mode': ['manual', 'cvt']}), ['gearbox.mode', 'cvt', 'manual']),
-    (dict(set={'tyre.mf_c': 7.0}), ['tyre.mf_c = 7.0', '<= 3']),
+    (dict(set={'tyre.mf_c': 7.0}), ['tyre.mf_c = 7.0', '<= 2']),
     (dict(samples={'n': 3, 'ranges': {'vehicle.mass': [1000.0, 2e6]}}),
      ['vehicle.mass = 2000000.0', '<= 1e+06']),
     (dict(samples={'n': 0, 'ranges': {'vehicle.mass': [1.0, 2.0]}}), ['samples.n = 0']),

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from vehicle_longdyn.physics import electrical as EL
+from vehicle_longdyn.physics.state import W_STILL
 from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
 from vehicle_longdyn.physics.motor_loss import (LOSS_MODEL_CODE, motor_loss, pack_loss_table,
                                                 torque_limits)
@@ -154,7 +155,7 @@ def book(p, tab, s, torque, w_mean, work_j, dt):
     """
     if p[ACTIVE] < 0.5:
         return
-    t_mean = work_j / (w_mean * dt) if w_mean != 0.0 else torque
+    t_mean = work_j / (w_mean * dt) if abs(w_mean) > W_STILL else torque
     loss = motor_loss(p[LOSS_MODEL], tab, int(p[LOSS_OFF]), p[KC], p[KI], p[KW], p[KCONST],
                       t_mean, w_mean)
     p_term = work_j / dt + loss + p[EL.AUX_W]

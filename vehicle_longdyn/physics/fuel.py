@@ -41,6 +41,7 @@ import numpy as np
 
 from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import electrical as EL
+from vehicle_longdyn.physics.state import W_STILL
 from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
 
 G_PER_KWH_TO_G_PER_J = 1.0 / 3.6e6
@@ -199,7 +200,7 @@ def book(p, tab, s, throttle, w_mean, work_j, dt):
     """
     if p[MODEL] < 0.5:
         return
-    if w_mean <= 0.0:
+    if w_mean <= W_STILL:
         rate = 0.0
         aux_w = 0.0
     else:

@@ -66,6 +66,9 @@ V_EPS = 0.5       # m/s, floor of the slip denominator (low-speed regularisation
 V_STOP = 1e-3     # m/s, below this a decelerating vehicle with stopped wheels is at rest
 V_RELAX = 3.0     # m/s, below this the relaxation length shrinks with the speed
 SIGMA_MIN = 0.01  # m, ... down to this (a lag of a few steps keeps 10 ms steps stable)
+# the road load is explicit while dt dF_R/dv <= STIFF_ROAD_LOAD m (a realistic car: ~1e-5);
+# beyond (a 1 kg body in a 100 m/s wind) its speed slopes join the implicit step
+STIFF_ROAD_LOAD = 0.1
 J_MIN = VH.J_MIN
 
 
@@ -194,13 +197,17 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     # ---- resistive forces (explicit) ----
     f_rr, f_aero, f_grade = RL.forces(p, v, cth, sth)
     f_res = f_rr + f_aero + f_grade                              # (3.37)
+    k_rr, k_aero = RL.slopes(p, v, cth)
+    if dt * (k_rr + k_aero) <= STIFF_ROAD_LOAD * p[VH.MASS]:
+        k_rr = 0.0
+        k_aero = 0.0
 
     if p[TC.MODEL] == TY.RIGID_ID:
         rigid_step(p, tab, s, dt, tw, jpt, ja + jo, b_driven + b_other, f_res, f_rr, f_aero,
-                   f_grade, tsrc, n)
+                   f_grade, tsrc, n, k_rr, k_aero)
     else:
         _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
-                   f_aero, f_grade, tsrc, n)
+                   f_aero, f_grade, tsrc, n, k_rr, k_aero)
 
     # ---- coming to rest ----
     v1 = s[ST.V]
@@ -380,14 +387,15 @@ def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f
 
 @jit
 def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
-               f_grade, tsrc, n):
+               f_grade, tsrc, n, k_rr, k_aero):
     """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.
 
     A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
     tyre on a light wheel) is held at the peak for the step (re-solved with that axle's force
-    constant): no tyre pushes harder than its grip.
+    constant): no tyre pushes harder than its grip. ``k_rr``, ``k_aero``: the road load's
+    speed slopes taken implicitly (0: explicit), as mass ``dt k`` of the body.
     """
-    m = p[VH.MASS]
+    m = p[VH.MASS] + dt * (k_rr + k_aero)
     r = p[VH.RADIUS]
     d = p[VH.DRIVEN]
     v = s[ST.V]
@@ -460,6 +468,8 @@ def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr
         if c_src > 0.0:
             tsrc = tsrc * share
     s[ST.TE] = tsrc
+    f_rr += k_rr * dv                # the road load applied over the step
+    f_aero += k_aero * dv
     v1 = v + dv
     w0n = w0 + dw0
     w1n = w1 + dw1

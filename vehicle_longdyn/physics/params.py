@@ -489,7 +489,10 @@ class Tyre(ParameterGroup):
     mf_a6: float = spec(-0.006, -10.0, 10.0, desc='MF E coefficient a6')
     mf_a7: float = spec(0.056, -10.0, 10.0, desc='MF E coefficient a7')
     mf_a8: float = spec(0.486, -10.0, 1.0, desc='MF E coefficient a8')
-    mf_c: float = spec(1.65, 0.1, 3.0, desc='MF shape factor C')
+    # C <= 2: sin(C atan(.)) keeps the sign of the slip up to full slip; a larger C turns the
+    # force round past the peak (a tyre that pushes with the slip makes energy)
+    mf_c: float = spec(1.65, 0.1, 2.0,
+                       desc="MF shape factor C (<= 2: the force keeps the slip's sign)")
     brush_mu: float = spec(1.05, 0.0, 3.0, lo_open=True,
                            desc='brush model peak friction coefficient (before '
                                 'road.friction_scale)')

@@ -79,12 +79,13 @@ def dry_share(applied, capacity):
 
 @jit
 def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
-               n):
+               n, k_rr, k_aero):
     """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132).
 
     The driveline's viscous drag is implicit (it adds ``K dt / r^2`` to the mass of the step),
     its dry drag and an absorbing source torque act with the brakes as dry friction
-    (:func:`dry_and_viscous`).
+    (:func:`dry_and_viscous`). ``k_rr``, ``k_aero``: the road load's speed slopes taken
+    implicitly (0: explicit), as mass ``dt k``.
     """
     m = p[VH.MASS]
     r = p[VH.RADIUS]
@@ -92,7 +93,7 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
     w0 = driven_speed(p, s)
     drag_d, drag_k = engaged_drag(p, tab, s, n)
     m_eq = m + (j_axles + jpt) / (r * r)
-    m_eff = m_eq + dt * drag_k / (r * r)
+    m_eff = m_eq + dt * drag_k / (r * r) + dt * (k_rr + k_aero)
     t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
     f_drive = t_in / r
     f_brake_cap = (b_total + c_dry + c_src) / r
@@ -139,7 +140,9 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
     s[ST.ANG_F] += w_mid * dt
     s[ST.ANG_R] += w_mid * dt
     s[ST.ACCEL] = dv / dt
-    fx = m * dv / dt + f_res                  # ground force on the body
+    f_rr += k_rr * dv                         # the road load applied over the step
+    f_aero += k_aero * dv
+    fx = m * dv / dt + f_res + (k_rr + k_aero) * dv     # ground force on the body
     s[ST.FXF] = fx
     s[ST.FXR] = 0.0
     s[ST.SLIPF] = 0.0

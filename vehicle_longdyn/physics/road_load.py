@@ -45,6 +45,12 @@ def forces(p, v, cth, sth):
 
 
 @jit
+def slopes(p, v, cth):
+    """``(dF_RR/dv, dF_A/dv)`` at speed ``v``, N s/m: ``B cos(theta)`` and ``2 c |v_A|``."""
+    return p[B_N_S_PER_M] * cth, 2.0 * p[C_AERO] * abs(v - p[WIND])
+
+
+@jit
 def total(p, v, grade):
     """F_R = F_RR + F_A + F_G on a grade (rise/run), N (3.37)."""
     theta = math.atan(grade)                                 # (3.35)

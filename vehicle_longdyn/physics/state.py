@@ -23,6 +23,9 @@ from vehicle_longdyn.physics.layout import STATE
 
 CLUTCH_OPEN, CLUTCH_SLIP, CLUTCH_LOCKED = 0.0, 1.0, 2.0
 NO_TARGET = -1.0
+# rad/s: a shaft slower than this over a step is still for the energy books (its mean torque
+# work / (w dt) would divide by an underflowed product: a start at 5e-324 m/s did)
+W_STILL = 1e-6
 
 
 def empty_state():
