@@ -241,14 +241,15 @@ def test_optimal_shifts_minimise_the_time_without_shift_losses():
         assert wot_run(config, shift_speeds_m_per_s=other).time_to_target_s > t_best
     # at a crossing the two gears accelerate alike (m_eq by hand, 3.130-3.132)
     curves = _Curves(config)
-    r = config.vehicle.wheel_radius
+    r = config.vehicle.wheel_radius_m
 
     def m_eq(g):
-        return config.vehicle.mass + (config.wheels.front_axle_inertia
-                                      + config.wheels.rear_axle_inertia
-                                      + config.gearbox.output_inertia
-                                      * config.gearbox.final_drive ** 2
-                                      + config.engine.inertia * config.overall_ratio(g) ** 2) \
+        return config.vehicle.mass_kg + (config.wheels.front_axle_inertia_kg_m2
+                                         + config.wheels.rear_axle_inertia_kg_m2
+                                         + config.gearbox.output_inertia_kg_m2
+                                         * config.gearbox.final_drive ** 2
+                                         + config.engine.inertia_kg_m2
+                                         * config.overall_ratio(g) ** 2) \
             / r ** 2
     for s in shifts:
         if s.limit == 'crossing':

@@ -48,7 +48,7 @@ def mf_peak(t, fz_n, mu=1.0):
 def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     c = cfg(**{'brakes.max_torque': 60000.0, 'initial.speed': 30.0})
     v, t = c.vehicle, c.tyre
-    m, g, h, wb = v.mass, c.environment.gravity, v.cg_height, v.wheelbase
+    m, g, h, wb = v.mass_kg, c.environment.gravity_m_per_s2, v.cg_height_m, v.wheelbase_m
     cyc = PedalCycle(time=[0.0, 5.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
                      road_grade=[0.0, 0.0])
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
@@ -56,7 +56,7 @@ def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     assert np.all(res.front_wheel_speed[k - 5:k + 5] == 0.0)          # both axles locked
     assert np.all(res.rear_wheel_speed[k - 5:k + 5] == 0.0)
     speed = res.speed[k]
-    road = (c.rolling_resistance.f0 + c.rolling_resistance.f1 * speed) * m * g \
+    road = (c.rolling_resistance.f0 + c.rolling_resistance.f1_s_per_m * speed) * m * g \
         + c.aero_coefficient * speed ** 2
 
     def balance(decel):       # m a = 2 F(-1, Fz_f / 2) + 2 F(-1, Fz_r / 2) - F_R; a = -decel
@@ -72,9 +72,9 @@ def _adhesion_grade_by_hand(c, speed=0.0):
     peak 2 D(Fz / 2) (static load on the grade, no acceleration) against the grade, the
     rolling resistance and the drag at that speed."""
     v, t = c.vehicle, c.tyre
-    m, g, ff, tr = v.mass, c.environment.gravity, v.front_axle_load_fraction, \
-        v.cg_height / v.wheelbase
-    rr = c.rolling_resistance.f0 + c.rolling_resistance.f1 * speed
+    m, g, ff, tr = v.mass_kg, c.environment.gravity_m_per_s2, v.front_axle_load_fraction, \
+        v.cg_height_m / v.wheelbase_m
+    rr = c.rolling_resistance.f0 + c.rolling_resistance.f1_s_per_m * speed
     mu = c.road.friction_scale
     drag = c.aero_coefficient * speed ** 2
 
@@ -128,7 +128,7 @@ def test_full_throttle_launch_on_ice_creeps_or_rolls_back_as_the_closed_form_say
     mu = 0.1
     c = cfg(**{'road.friction_scale': mu})
     v, t = c.vehicle, c.tyre
-    m, g = v.mass, c.environment.gravity
+    m, g = v.mass_kg, c.environment.gravity_m_per_s2
     theta = math.atan(grade)
     cyc = PedalCycle(time=[0.0, 1.0, 1.5, 8.0], throttle=[0.0, 0.0, 1.0, 1.0],
                      brake=[1.0, 1.0, 0.0, 0.0], gear=[0, 1, 1, 1], road_grade=[grade] * 4)
@@ -149,13 +149,13 @@ def test_full_throttle_launch_on_ice_creeps_or_rolls_back_as_the_closed_form_say
 def test_dynamic_load_transfer_while_accelerating_and_braking(throttle, brake):
     c = cfg(**{'initial.speed': 15.0, 'initial.gear': 2})
     v = c.vehicle
-    m, g = v.mass, c.environment.gravity
+    m, g = v.mass_kg, c.environment.gravity_m_per_s2
     sim = Simulator(c)
     sim.advance(300, throttle, brake, 2, 0.0)
     a_prev = sim.state.acceleration
     sim.advance(1, throttle, brake, 2, 0.0)
     st = sim.state
-    transfer = m * a_prev * v.cg_height / v.wheelbase                # m a h / L
+    transfer = m * a_prev * v.cg_height_m / v.wheelbase_m                # m a h / L
     assert abs(transfer) > 0.04 * m * g                               # a real transfer
     assert st.front_normal_load == pytest.approx(m * g * v.front_axle_load_fraction - transfer,
                                                  rel=1e-9)
@@ -217,7 +217,7 @@ def test_the_stop_sample_reports_no_slip_and_the_holding_force(rate):
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
     k = np.flatnonzero(res.speed == 0.0)[0]           # the sample where it stops
     assert res.slip[k] == 0.0 and res.front_slip[k] == 0.0 and res.rear_slip[k] == 0.0
-    hold = c.vehicle.mass * c.environment.gravity * math.sin(math.atan(grade))
+    hold = c.vehicle.mass_kg * c.environment.gravity_m_per_s2 * math.sin(math.atan(grade))
     assert res.tractive_force[k] == pytest.approx(hold, rel=1e-9)  # the brakes hold m g sin
     assert np.all(np.diff(res.distance) >= 0.0)
 
@@ -292,8 +292,8 @@ def test_constant_efficiency_on_the_fixed_throttle_car_matches_the_closed_form(e
     res = simulate(c, constant_inputs(60.0, throttle=1.0, gear=1), output_rate_hz=1000.0)
     ratios = [c.overall_ratio(g) for g in range(1, c.n_gears + 1)]
     # T_w = eta n T (3.196): the closed form of the constant-torque car with torque eta T
-    ends = ctp_gear_ends(torque=eta * 150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius,
-                         mass=c.vehicle.mass, f0=c.road_load_f0_n, c=c.aero_coefficient,
+    ends = ctp_gear_ends(torque=eta * 150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius_m,
+                         mass=c.vehicle.mass_kg, f0=c.road_load_f0_n, c=c.aero_coefficient,
                          max_rpm=c.engine.max_rpm)
     for gear, end in enumerate(ends[:-1], start=1):
         k = int(np.flatnonzero(res.gear == gear)[-1])
@@ -303,7 +303,7 @@ def test_constant_efficiency_on_the_fixed_throttle_car_matches_the_closed_form(e
 
 def _loss_torque_at_wheels(c, gear, t_source, w_wheel):
     """n T_c - T_w from a one-step simulation, the energy book: L_DL / (w_mid dt)."""
-    r = c.vehicle.wheel_radius
+    r = c.vehicle.wheel_radius_m
     c = config_from_flat({'tyre.model': 'rigid', 'vehicle.wheelbase': 0.0,
                           'initial.speed': w_wheel * r, 'initial.gear': gear,
                           'engine.part_throttle': 'map', 'engine.map_throttles': [0.0, 1.0],
@@ -347,7 +347,7 @@ def test_dry_loss_grows_with_torque_only_and_viscous_loss_with_speed_only():
 
 def _loss_power_w(c, t_source, w_wheel, gear=3):
     """Driveline loss power over one step, W: the energy book's L_DL / dt."""
-    r = c.vehicle.wheel_radius
+    r = c.vehicle.wheel_radius_m
     c = config_from_flat({'tyre.model': 'rigid', 'vehicle.wheelbase': 0.0,
                           'initial.speed': w_wheel * r, 'initial.gear': gear,
                           'engine.part_throttle': 'map', 'engine.map_throttles': [0.0, 1.0],

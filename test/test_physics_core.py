@@ -80,8 +80,8 @@ def test_shipped_configs_load_and_textbook_idealisations_are_valid():
         load_config(str(path))
     ctp = cfg('textbook_ctp')
     assert ctp.engine.idle_rpm == 0.0 and ctp.engine.launch_rpm == 0.0
-    assert ctp.engine.inertia == 0.0 and ctp.gear_efficiency(1) == 1.0
-    assert ctp.gearbox.shift_time == (0.0,)
+    assert ctp.engine.inertia_kg_m2 == 0.0 and ctp.gear_efficiency(1) == 1.0
+    assert ctp.gearbox.shift_time_s == (0.0,)
 
 
 @pytest.mark.parametrize('name, value, fragment', [
@@ -120,8 +120,8 @@ def test_head_wind_adds_to_air_speed():
 
 def test_rolling_resistance_and_grade():
     c = cfg('sedan', vehicle__drag_coefficient=0.0)
-    m, g = c.vehicle.mass, c.environment.gravity
-    f0, f1 = c.rolling_resistance.f0, c.rolling_resistance.f1
+    m, g = c.vehicle.mass_kg, c.environment.gravity_m_per_s2
+    f0, f1 = c.rolling_resistance.f0, c.rolling_resistance.f1_s_per_m
     th = math.atan(0.1)
     expected = (f0 + f1 * 20.0) * m * g * math.cos(th) + m * g * math.sin(th)   # (3.34-3.37)
     assert rel_err(road_load_n(c, 20.0, 0.1), expected) < 1e-12
@@ -135,14 +135,14 @@ def test_part_throttle_models_and_rev_limiter():
     w = 3000 * RPM_TO_RAD_PER_S
     wot = wot_torque_nm(lin, w)
     assert rel_err(wot, 195.0) < 1e-9                      # table point, PCHIP exact there
-    closed = -(sedan.engine.friction_k0 + sedan.engine.friction_k1 * w)
+    closed = -(sedan.engine.friction_k0_nm + sedan.engine.friction_k1_nm_s_per_rad * w)
     assert rel_err(source_torque_nm(lin, 0.0, w), closed) < 1e-9
     assert rel_err(source_torque_nm(lin, 0.4, w), 0.4 * wot + 0.6 * closed) < 1e-12
     # mt: T_mt = T_WOT [1 + exp(A - B th%)]^((C - rpm)/D), shifted so that closed throttle
     # is the motoring torque: T = T_mt(th) - (1 - th) (T_mt(0) - T_closed)
     e = sedan.engine
-    expo = (e.mt_c - 3000.0) / e.mt_d
-    mt50 = wot * (1 + math.exp(e.mt_a - e.mt_b * 50.0)) ** expo
+    expo = (e.mt_c_rpm - 3000.0) / e.mt_d_rpm
+    mt50 = wot * (1 + math.exp(e.mt_a - e.mt_b_per_percent * 50.0)) ** expo
     mt0 = wot * (1 + math.exp(e.mt_a)) ** expo
     assert rel_err(source_torque_nm(sedan, 0.5, w), mt50 - 0.5 * (mt0 - closed)) < 1e-12
     assert rel_err(source_torque_nm(sedan, 0.0, w), closed) < 1e-12
@@ -154,7 +154,7 @@ def test_part_throttle_models_and_rev_limiter():
     assert source_torque_nm(sedan, 1.0, above) < 0.0
     # PCHIP: no overshoot between table points
     speeds = np.linspace(1000, 6500, 500) * RPM_TO_RAD_PER_S
-    assert np.max(wot_torque_nm(lin, speeds)) <= max(sedan.engine.wot_torques) + 1e-9
+    assert np.max(wot_torque_nm(lin, speeds)) <= max(sedan.engine.wot_torques_nm) + 1e-9
     # with mt, full pedal is the formula at 100 % (within 1 % of WOT for the shipped values)
     assert 0.98 < wot_torque_nm(sedan, w) / wot <= 1.0
 
@@ -169,10 +169,10 @@ def test_map_part_throttle_is_bilinear():
 
 def test_motor_constant_torque_then_constant_power():
     ev = cfg('ev')
-    base = ev.motor.max_power / ev.motor.max_torque
-    assert wot_torque_nm(ev, 0.0) == ev.motor.max_torque           # torque at zero speed
-    assert wot_torque_nm(ev, 0.5 * base) == ev.motor.max_torque
-    assert rel_err(wot_torque_nm(ev, 2 * base), ev.motor.max_power / (2 * base)) < 1e-12
+    base = ev.motor.max_power_w / ev.motor.max_torque_nm
+    assert wot_torque_nm(ev, 0.0) == ev.motor.max_torque_nm           # torque at zero speed
+    assert wot_torque_nm(ev, 0.5 * base) == ev.motor.max_torque_nm
+    assert rel_err(wot_torque_nm(ev, 2 * base), ev.motor.max_power_w / (2 * base)) < 1e-12
     assert wot_torque_nm(ev, ev.motor.max_rpm * RPM_TO_RAD_PER_S) == 0.0
 
 
@@ -214,8 +214,8 @@ def test_constant_torque_gear_ends_match_closed_form():
     c = cfg('textbook_ctp')
     res = simulate(c, constant_inputs(60.0, throttle=1.0, gear=1), output_rate_hz=1000.0)
     ratios = [c.overall_ratio(g) for g in range(1, c.n_gears + 1)]
-    ends = ctp_gear_ends(torque=150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius,
-                         mass=c.vehicle.mass, f0=c.road_load_f0_n, c=c.aero_coefficient,
+    ends = ctp_gear_ends(torque=150.0, ratios=ratios, wheel_radius=c.vehicle.wheel_radius_m,
+                         mass=c.vehicle.mass_kg, f0=c.road_load_f0_n, c=c.aero_coefficient,
                          max_rpm=c.engine.max_rpm)
     for gear, end in enumerate(ends[:-1], start=1):
         t_end, v_end = end[0], end[1]
@@ -228,11 +228,11 @@ def test_constant_torque_gear_ends_match_closed_form():
 def test_fixed_throttle_matches_independent_ode_solution():
     c = cfg('sedan', tyre__model='rigid', initial__speed=12.0, initial__gear=3,
             vehicle__wheelbase=0.0)
-    r, m = c.vehicle.wheel_radius, c.vehicle.mass
+    r, m = c.vehicle.wheel_radius_m, c.vehicle.mass_kg
     n, eta = c.overall_ratio(3), c.gear_efficiency(3)
-    inertia = (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-               + c.gearbox.output_inertia * c.gearbox.final_drive ** 2
-               + c.engine.inertia * n ** 2)
+    inertia = (c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+               + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+               + c.engine.inertia_kg_m2 * n ** 2)
     m_eq = m + inertia / r ** 2                                    # (3.130-3.132)
 
     def rhs(_t, y):
@@ -251,9 +251,9 @@ def test_fixed_throttle_matches_independent_ode_solution():
 def test_neutral_coast_down_follows_tan_law(tyre):
     c = cfg('sedan', tyre__model=tyre, rolling_resistance__f1=0.0, initial__speed=30.0,
             vehicle__wheelbase=0.0)
-    r, m = c.vehicle.wheel_radius, c.vehicle.mass
-    i_rot = (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-             + c.gearbox.output_inertia * c.gearbox.final_drive ** 2)   # (3.172)
+    r, m = c.vehicle.wheel_radius_m, c.vehicle.mass_kg
+    i_rot = (c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+             + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2)   # (3.172)
     m_eq = m + i_rot / r ** 2
     e, f = c.road_load_f0_n / m_eq, c.aero_coefficient / m_eq
     res = simulate(c, constant_inputs(60.0, gear=0), output_rate_hz=10.0)
@@ -267,11 +267,11 @@ def test_neutral_coast_down_follows_tan_law(tyre):
 def test_driveline_efficiency_in_both_flow_directions():
     c = cfg('sedan', tyre__model='rigid', initial__speed=15.0, initial__gear=2,
             vehicle__wheelbase=0.0, engine__part_throttle='linear')
-    r, m = c.vehicle.wheel_radius, c.vehicle.mass
+    r, m = c.vehicle.wheel_radius_m, c.vehicle.mass_kg
     n = c.overall_ratio(2)
-    m_eq = m + (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-                + c.gearbox.output_inertia * c.gearbox.final_drive ** 2
-                + c.engine.inertia * n ** 2) / r ** 2
+    m_eq = m + (c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+                + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+                + c.engine.inertia_kg_m2 * n ** 2) / r ** 2
     w_e = n * 15.0 / r
     for throttle in (1.0, 0.0):
         sim = Simulator(c, physics_rate_hz=1000.0)
@@ -291,27 +291,29 @@ def test_shift_interrupts_drive_while_resistances_act():
     duration = res.time[end] - res.time[first_shift]
     assert abs(duration - c.shift_time_s(1, 2)) <= 2e-3
     k = first_shift + 5
-    m_eq = c.vehicle.mass + (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-                             + c.gearbox.output_inertia * c.gearbox.final_drive ** 2) \
-        / c.vehicle.wheel_radius ** 2
+    m_eq = c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
+                                + c.wheels.rear_axle_inertia_kg_m2
+                                + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2) \
+        / c.vehicle.wheel_radius_m ** 2
     assert rel_err(res.acceleration[k], -road_load_n(c, res.speed[k]) / m_eq) < 1e-2
 
 
 def test_equivalent_mass_is_largest_in_first_gear():
     c = cfg('sedan', tyre__model='rigid', vehicle__wheelbase=0.0, initial__speed=12.0,
             engine__part_throttle='linear')
-    r = c.vehicle.wheel_radius
+    r = c.vehicle.wheel_radius_m
     m_sim = []
     for gear in (1, 2, 3):
         c_g = config_from_flat({'initial.gear': gear}, c)
         n = c.overall_ratio(gear)
-        m_eq = c.vehicle.mass + (c.wheels.front_axle_inertia + c.wheels.rear_axle_inertia
-                                 + c.gearbox.output_inertia * c.gearbox.final_drive ** 2
-                                 + c.engine.inertia * n ** 2) / r ** 2     # (3.130-3.132)
+        m_eq = c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
+                                    + c.wheels.rear_axle_inertia_kg_m2
+                                    + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+                                    + c.engine.inertia_kg_m2 * n ** 2) / r ** 2     # (3.130-3.132)
         sim = Simulator(c_g)
         sim.advance(1, 0.0, 0.3, gear, 0.0)
         te = source_torque_nm(c, 0.0, n * 12.0 / r)
-        force = (n * te / c.driveline.efficiency_reverse - 0.3 * c.brakes.max_torque) / r \
+        force = (n * te / c.driveline.efficiency_reverse - 0.3 * c.brakes.max_torque_nm) / r \
             - road_load_n(c, 12.0)
         assert rel_err(sim.state.acceleration, force / m_eq) < 1e-3, gear
         m_sim.append(force / sim.state.acceleration)      # the mass the simulator moved
@@ -320,8 +322,8 @@ def test_equivalent_mass_is_largest_in_first_gear():
 
 def test_load_transfer_static_grade_and_acceleration():
     c = cfg('sedan')
-    m, g = c.vehicle.mass, c.environment.gravity
-    h, L, ff = c.vehicle.cg_height, c.vehicle.wheelbase, c.vehicle.front_axle_load_fraction
+    m, g = c.vehicle.mass_kg, c.environment.gravity_m_per_s2
+    h, L, ff = c.vehicle.cg_height_m, c.vehicle.wheelbase_m, c.vehicle.front_axle_load_fraction
     sim = Simulator(c)
     sim.advance(10, 0.0, 1.0, 0, 0.2)
     th = math.atan(0.2)
@@ -398,7 +400,7 @@ def test_wheel_spin_on_low_friction_stays_bounded(rate):
     assert res.slip.max() > 0.3                     # the driven wheels really spin
     # acceleration limited by friction: at most the two front tyres' scaled peak force D
     # (Bakker-Nyborg-Pacejka, by hand) at the static front load, which the transfer only lowers
-    t, m, g = c.tyre, c.vehicle.mass, c.environment.gravity
+    t, m, g = c.tyre, c.vehicle.mass_kg, c.environment.gravity_m_per_s2
     fz = m * g * c.vehicle.front_axle_load_fraction / 2 / 1000.0        # kN per tyre
     peak = 2 * 0.3 * (t.mf_a1 * fz ** 2 + t.mf_a2 * fz)
     assert res.acceleration[10:].max() < peak / m                    # about 0.19 g
