@@ -100,6 +100,7 @@ from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.nodes.common import (INPUT_QOS, MARKER_QOS, METADATA_QOS, one_line,
                                           RECORD_QOS, run_node, Throttle)
 from vehicle_longdyn.nodes.help import NodeHelp
+from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.nodes.parameters import declare_parameters
 from vehicle_longdyn.nodes.settings import COASTDOWN_PARAMETERS, SIM_PARAMETERS
 
@@ -122,7 +123,10 @@ class CoastdownNode(Node):
     """Coast-down test driver and recorder (see the module docstring)."""
 
     def __init__(self, node_name: str = 'coastdown', **kwargs):
-        super().__init__(node_name, **kwargs)
+        services = kwargs.pop('start_parameter_services', True)
+        super().__init__(node_name, start_parameter_services=False, **kwargs)
+        if services:    # rclpy's, hardened: no request ends the node (parameter_services.py)
+            start_parameter_services(self)
         (self.settings,) = declare_parameters(
             self, COASTDOWN_PARAMETERS, tolerate=SIM_PARAMETERS,
             parameter_overrides=kwargs.get('parameter_overrides'),

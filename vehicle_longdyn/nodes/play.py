@@ -51,6 +51,7 @@ from std_msgs.msg import Float64, Int8
 from vehicle_longdyn.interfaces import CLOCK_TOPIC, INPUT_TOPICS, NS_PER_S
 from vehicle_longdyn.io.suggest import did_you_mean
 from vehicle_longdyn.nodes.common import CLOCK_SUB_QOS, INPUT_QOS, one_line, run_node
+from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.physics.records import PedalCycle
 
 PROG = 'play'
@@ -212,7 +213,10 @@ class PlayNode(Node):
 
     def __init__(self, cycle: PedalCycle, options: PlayOptions, node_name: str = 'play',
                  **kwargs):
-        super().__init__(node_name, **kwargs)
+        services = kwargs.pop('start_parameter_services', True)
+        super().__init__(node_name, start_parameter_services=False, **kwargs)
+        if services:    # rclpy's, hardened: no request ends the node (parameter_services.py)
+            start_parameter_services(self)
         self._cycle = cycle
         self._options = options
         self._schedule = make_schedule(cycle, rate=options.rate,

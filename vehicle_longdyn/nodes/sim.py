@@ -48,6 +48,7 @@ from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, OUTPUT_QOS, run_node, Throttle
 from vehicle_longdyn.nodes.diagnostics import DiagnosticsPublisher, ERROR, HealthCounters, OK, WARN
 from vehicle_longdyn.nodes.help import NodeHelp
+from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.nodes.parameters import (declare_parameters, runtime_parameter_names,
                                               with_changes)
 from vehicle_longdyn.nodes.sensors import SensedOutputs
@@ -58,6 +59,7 @@ from vehicle_longdyn.physics.model import Simulator
 from vehicle_longdyn.physics.records import MAX_ABS_GRADE
 
 WARN_PERIOD_S = 2.0             # throttled warnings: at most one per key and period
+STOPPED_WARN_PERIOD_S = 10.0    # a stopped clock: one warning per this many seconds (wall)
 MIN_WALL_PERIOD_S = 0.0005      # publish_clock pacing timer period floor (catch-up does the rest)
 
 
@@ -75,7 +77,10 @@ class SimNode(Node):
     """Vehicle longitudinal dynamics simulator node (see the module docstring)."""
 
     def __init__(self, node_name: str = 'sim', **kwargs):
-        super().__init__(node_name, **kwargs)
+        services = kwargs.pop('start_parameter_services', True)
+        super().__init__(node_name, start_parameter_services=False, **kwargs)
+        if services:    # rclpy's, hardened: no request ends the node (parameter_services.py)
+            start_parameter_services(self)
         # Parameters first: a bad params file raises ConfigError before anything starts.
         self._config, self._settings, self._sensor_settings = declare_parameters(
             self, SIM_PARAMETERS, parameter_overrides=kwargs.get('parameter_overrides'),
@@ -92,6 +97,8 @@ class SimNode(Node):
         self._runtime_names = runtime_parameter_names(SIM_PARAMETERS)
         self._spec_names = frozenset().union(*(s.names for s in SIM_PARAMETERS))
         self._warn = Throttle(WARN_PERIOD_S)
+        self._stopped_warn = Throttle(STOPPED_WARN_PERIOD_S)
+        self._stopped_s = 0.0
         self._health = HealthCounters()
         self._behind = 0
         self._report_ticks, self._report_time_s = 0, 0.0
@@ -202,20 +209,24 @@ class SimNode(Node):
         return clamped
 
     def _on_throttle(self, msg: Float64) -> None:
+        self._health.count('inputs_received')
         if self._finite_or_warn('throttle', msg.data):
             self._throttle = self._clamped('throttle', msg.data, 0.0, 1.0)
             self._throttle_fresh = True
 
     def _on_brake(self, msg: Float64) -> None:
+        self._health.count('inputs_received')
         if self._finite_or_warn('brake', msg.data):
             self._brake = self._clamped('brake', msg.data, 0.0, 1.0)
 
     def _on_road_grade(self, msg: Float64) -> None:
+        self._health.count('inputs_received')
         if self._finite_or_warn('road_grade', msg.data):
             self._road_grade = self._clamped('road_grade', msg.data, -MAX_ABS_GRADE,
                                              MAX_ABS_GRADE)
 
     def _on_gear(self, msg: Int8) -> None:
+        self._health.count('inputs_received')
         gear = int(msg.data)
         n_gears = self._config.n_gears
         auto = self._config.gearbox.mode == 'auto'
@@ -353,6 +364,7 @@ class SimNode(Node):
             problems.append('the physics produced a non-finite value (call ~/reset)')
         else:
             level = OK
+        self._watch_stopped_clock(stopped and not st.lockstep, elapsed_s)
         if stopped and not st.lockstep:
             problems.append('the clock is stopped: no tick in the last period')
         elif expected is not None and rate < 0.9 * expected:
@@ -371,7 +383,8 @@ class SimNode(Node):
             'rate_hz': st.rate_hz, 'achieved_rate_hz': rate, 'real_time_factor': rtf,
             'real_time_factor_target': st.real_time_factor if st.publish_clock else 1.0,
             'ticks': ticks, 'ticks_behind': self._behind, 'clock_stopped': stopped,
-            'lockstep': st.lockstep, 'sim_time_s': sim_s,
+            'clock_stopped_s': self._stopped_s, 'lockstep': st.lockstep, 'sim_time_s': sim_s,
+            'inputs_received': total.get('inputs_received', 0),
             'input_timeouts': total.get('input_timeouts', 0),
             'inputs_clamped': total.get('inputs_clamped', 0),
             'inputs_refused': total.get('inputs_refused', 0),
@@ -379,6 +392,23 @@ class SimNode(Node):
             'warnings': ' | '.join(self._health.active_warnings()),
         }
         return level, message, values
+
+    def _watch_stopped_clock(self, stopped: bool, elapsed_s: float) -> None:
+        """A clock with no tick for a report period: a throttled warning; its resumption: info."""
+        if not stopped:
+            if self._stopped_s > 0.0:
+                self.get_logger().info(f'the clock runs again after {self._stopped_s:.1f} s '
+                                       f'without a tick (tick {self._ticks})')
+            self._stopped_s = 0.0
+            return
+        self._stopped_s += elapsed_s
+        use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        text = (f'no tick for {self._stopped_s:.0f} s: the clock is stopped'
+                + (' (use_sim_time: true, and /clock is not advancing: is its publisher '
+                   'running or paused?)' if use_sim_time else ''))
+        self._health.warn('clock_stopped', text)
+        if self._stopped_warn.ready('clock_stopped'):
+            self.get_logger().warning(text)
 
     # ------------------------------------------------------------------ services, parameters
     @property
