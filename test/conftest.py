@@ -149,8 +149,9 @@ def launch_exe(ros_domain, tmp_path):
     started: List[NodeProcess] = []
 
     def start(name: str, params_files=(), ros_args=(), args=(),
-              env: Optional[Dict[str, str]] = None) -> NodeProcess:
-        cmd = [installed_executable(name), *args]
+              env: Optional[Dict[str, str]] = None, prefix=()) -> NodeProcess:
+        # prefix: a wrapper command (``prlimit --fsize=N --``, ``setpriv ...``)
+        cmd = [*prefix, installed_executable(name), *args]
         if params_files or ros_args:
             cmd.append('--ros-args')
             for path in params_files:

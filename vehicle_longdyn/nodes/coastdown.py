@@ -78,6 +78,7 @@ import bisect
 import json
 import math
 import os
+import sys
 import time
 from typing import Any, Dict, List, Optional
 
@@ -144,11 +145,13 @@ class CoastdownNode(Node):
         self._request_what = ''
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._closing = False
+        self._close_error: Optional[str] = None
         self._wall_start = time.monotonic()
 
         # The bag first, so an interrupt at any later point leaves a readable bag.
         self._bag_path = os.path.abspath(s.output or time.strftime('coastdown_%Y%m%d_%H%M%S'))
-        self._bag = BagWriter(self._bag_path, fsync='background')   # a slow disk: no stall
+        self._bag = BagWriter(self._bag_path, fsync='background',   # a slow disk: no stall
+                              notify=lambda text: self.get_logger().warning(text))
         try:
             self._bag.open()
         except BagError as exc:
@@ -272,9 +275,9 @@ class CoastdownNode(Node):
         self._last_ns = max(self._last_ns, stamp_ns)
         if isinstance(value, float) and not math.isfinite(value):
             # Kept as received (the bag is a recording); never used for decisions.
-            self._bag.write(self._topics[name], stamp_ns, value)
+            self._write(self._bag.write, self._topics[name], stamp_ns, value)
             return
-        self._bag.write(self._topics[name], stamp_ns, value)
+        self._write(self._bag.write, self._topics[name], stamp_ns, value)
         if name == 'speed':
             self._check_grid(stamp_ns)
         if self._closing:
@@ -311,8 +314,7 @@ class CoastdownNode(Node):
                'time_ns': marker.time_ns,
                'speed_m_per_s': None if speed is None else round(speed, 6)}
         text = json.dumps(obj, sort_keys=True)
-        if self._bag.is_open:
-            self._bag.write(self._marker_topic, marker.time_ns, text, STRING)
+        self._write(self._bag.write, self._marker_topic, marker.time_ns, text, STRING)
         self._publish_live(self._pub_marker, String(data=text))
         self.get_logger().info(f'run {record.run} ({"+" if record.direction > 0 else "-"}): '
                                f'{marker.event} at {marker.time_ns / NS_PER_S:.3f} s, speed '
@@ -361,10 +363,26 @@ class CoastdownNode(Node):
 
     def _write_metadata(self) -> None:
         meta = self.metadata()
-        if self._bag.is_open:
-            # before the first recorded message: stamped at the first recorded time
-            self._bag.write_metadata(meta, self._metadata_topic, self._last_ns or None)
+        # before the first recorded message: stamped at the first recorded time
+        self._write(self._bag.write_metadata, meta, self._metadata_topic, self._last_ns or None)
         self._publish_live(self._pub_metadata, String(data=json.dumps(meta, sort_keys=True)))
+
+    def _write(self, write, *args) -> None:
+        """One bag write; a failure (a full disk, a file-size limit) ends the test (exit 1)."""
+        if not self._bag.is_open:
+            return
+        try:
+            write(*args)
+        except BagError as exc:
+            self._bag.abort()
+            upto = self._bag.last_ns
+            kept = 'nothing was recorded' if upto is None else (
+                f'the bag up to log time {upto / NS_PER_S:.3f} s is kept: bag_repair '
+                f'{self._bag_path} --output DIR (on a disk with room) rebuilds its index')
+            if not self._closing:
+                self._fail(f'recording stopped: {exc}; {kept}')
+            else:
+                self._close_error = f'{exc}; {kept}'
 
     def _publish_live(self, publisher, msg) -> None:
         """Publish unless a signal has shut the context down (then the bag is what counts)."""
@@ -428,6 +446,7 @@ class CoastdownNode(Node):
         if self._ended_by is None:
             self._ended_by = ended_by
             self._write_metadata()
+        self.close_bag()        # before the exit status is read: a bag that cannot be finished
         if not self.finished.done():
             self.finished.set_result(self.exit_status)
 
@@ -435,8 +454,11 @@ class CoastdownNode(Node):
         """A failure the node finds (the sim is gone or refuses): the test ends with 1."""
         self._apply(self.procedure.fail(text, self._last_ns))
 
-    def interrupted(self) -> None:
-        """Ctrl-C / SIGTERM: mark the run in progress partial (ROS may be down already)."""
+    def interrupted(self) -> int:
+        """Ctrl-C / SIGTERM: mark the run in progress partial, close the bag; the exit status.
+
+        ROS may be down already.  0, or 1 when the bag could not be finished.
+        """
         self._closing = True                # record what is held, decide nothing more
         if self._bag.is_open:
             self._flush(everything=True)
@@ -446,6 +468,8 @@ class CoastdownNode(Node):
         if self._ended_by is None:
             self._ended_by = 'interrupted'
         self._write_metadata()
+        self.close_bag()
+        return self.exit_status
 
     # ------------------------------------------------------------------ commands, services
     def _publish_command(self) -> None:
@@ -500,19 +524,40 @@ class CoastdownNode(Node):
                                'vehicle that is not the sim')
 
     def close_bag(self) -> None:
-        """Write the MCAP summary and metadata.yaml (idempotent; marks an open run partial)."""
+        """Write the MCAP summary and metadata.yaml (idempotent; marks an open run partial).
+
+        A bag that cannot be finished (a full disk, a read-only directory) is one error line
+        naming ``bag_repair``, and exit status 1.
+        """
         if self._bag.is_open:
             self._closing = True
             self._flush(everything=True)
             if self._ended_by is None:
-                self.interrupted()
-            self._bag.close()
-            text = (f'bag {self._bag_path}: {sum(self._bag.counts.values())} messages, '
-                    f'{self.procedure.completed} complete run(s)')
-            if self.context.ok():
-                self.get_logger().info(text)
-            else:       # after a signal /rosout is gone: say it on the console only
-                print(f'coastdown: {text}', flush=True)
+                self.interrupted()          # marks the run partial, then closes (back here)
+                return
+            try:
+                self._bag.close()
+            except BagError as exc:
+                self._close_error = (f'{exc}; the recording up to log time '
+                                     f'{(self._bag.last_ns or 0) / NS_PER_S:.3f} s is on the '
+                                     f'disk: bag_repair {self._bag_path} --output DIR rebuilds '
+                                     'its index and metadata.yaml')
+            else:
+                self._say(f'bag {self._bag_path}: {sum(self._bag.counts.values())} messages, '
+                          f'{self.procedure.completed} complete run(s)')
+        if self._close_error is not None:
+            text, self._close_error = self._close_error, None
+            self.exit_status = 1
+            self._say(text, error=True)
+
+    def _say(self, text: str, error: bool = False) -> None:
+        """Log a line; after a signal /rosout is gone: on the console only."""
+        if self.context.ok():
+            (self.get_logger().error if error else self.get_logger().info)(text)
+        elif error:
+            print(f'coastdown: error: {text}', file=sys.stderr, flush=True)
+        else:
+            print(f'coastdown: {text}', flush=True)
 
     def destroy_node(self):
         self.close_bag()

@@ -79,15 +79,16 @@ def shutting_down(grace_s: float = 0.5) -> bool:
 def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
              prog: str = 'node', *, until: Optional[Callable[[Node], Future]] = None,
              exit_status: Callable[[Node], int] = lambda node: 0,
-             on_interrupt: Callable[[Node], None] = lambda node: None,
+             on_interrupt: Callable[[Node], Optional[int]] = lambda node: None,
              node_help: Optional[NodeHelp] = None) -> int:
     """Run a node with the Jazzy ``main()`` pattern and return the exit status.
 
     The node spins until shutdown, or with ``until`` until the future it returns for the node
     is done; the status is then ``exit_status(node)``. 0 after SIGINT/SIGTERM (after calling
     ``on_interrupt(node)``) or a normal shutdown; 2 (and one line on stderr, no traceback)
-    when the command line or the params file is bad. With ``node_help``, ``-h``/``--help``
-    prints it and returns 0 before anything starts.
+    when the command line or the params file is bad. ``on_interrupt`` may return another
+    status (the coast-down node: 1 when its bag could not be finished). With ``node_help``,
+    ``-h``/``--help`` prints it and returns 0 before anything starts.
     """
     argv = sys.argv if args is None else args
     if print_help_if_asked(node_help, argv):
@@ -117,14 +118,14 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         if node is not None:
-            on_interrupt(node)
+            status = on_interrupt(node) or 0
     except Exception:
         if not shutting_down():
             raise
         # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish then
         # fails with RCLError or a torn-down handle): the same clean interrupt.
         if node is not None:
-            on_interrupt(node)
+            status = on_interrupt(node) or 0
     finally:
         if node is not None:
             node.destroy_node()

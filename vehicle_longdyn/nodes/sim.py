@@ -399,6 +399,7 @@ class SimNode(Node):
             if self._stopped_s > 0.0:
                 self.get_logger().info(f'the clock runs again after {self._stopped_s:.1f} s '
                                        f'without a tick (tick {self._ticks})')
+                self._stopped_warn = Throttle(STOPPED_WARN_PERIOD_S)   # a new stop: say it
             self._stopped_s = 0.0
             return
         self._stopped_s += elapsed_s

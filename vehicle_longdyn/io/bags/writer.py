@@ -18,6 +18,12 @@ A bag is a directory with ``metadata.yaml`` and one ``<name>.mcap`` (CDR, Jazzy 
   the readers verify them.
 * ``close()`` writes the summary (schemas, channels, statistics, chunk indexes, summary
   offsets), the footer and ``metadata.yaml`` (``ros_distro: jazzy``).
+* **a removed bag**: before every chunk the writer checks that its file is still linked; when
+  the bag directory (or the file) was removed while recording, it creates them again, copies
+  what it had written from its still-open descriptor into the new file and goes on (one
+  ``notify`` line says so); a write that fails (a full disk, a file-size limit) raises a
+  one-line :class:`BagError` and leaves every chunk written before it readable
+  (``bag_repair``).
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ import os
 from pathlib import Path
 import shutil
 import threading
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import yaml
 
@@ -150,7 +156,8 @@ class BagWriter:
 
     def __init__(self, path, *, overwrite: bool = False, fsync='chunk',
                  chunk_span_s: float = CHUNK_SPAN_S, chunk_bytes: int = CHUNK_BYTES,
-                 mcap_name: Optional[str] = None):
+                 mcap_name: Optional[str] = None,
+                 notify: Optional[Callable[[str], None]] = None):
         self.path = Path(os.fspath(path))
         self._mcap_name = mcap_name or self.path.name + '.mcap'
         self.overwrite = overwrite
@@ -171,6 +178,8 @@ class BagWriter:
         self.counts: Dict[str, int] = {}
         self.first_ns: Optional[int] = None
         self.last_ns: Optional[int] = None
+        self.notify = notify
+        self.recreated = 0
 
     # -- lifecycle --------------------------------------------------------------------------
     def open(self) -> 'BagWriter':  # noqa: A003 - the rosbags/file idiom
@@ -242,7 +251,36 @@ class BagWriter:
         self._chunk = bytearray()
         self._chunk_index = {}
         self._chunk_min = self._chunk_max = None
+        self._check_linked()
         self._emit(chunk + index_bytes, sync=bool(self.fsync))
+
+    def _check_linked(self) -> None:
+        """The bag was removed while recording: create it again with what was written."""
+        try:
+            if os.fstat(self._file.fileno()).st_nlink > 0:
+                return
+            self._stop_syncer()
+            self.path.mkdir(exist_ok=True)
+            fresh = open(self.path / self._mcap_name, 'xb')
+            try:
+                with open(f'/proc/self/fd/{self._file.fileno()}', 'rb') as written:
+                    shutil.copyfileobj(written, fresh)
+                fresh.flush()
+                os.fsync(fresh.fileno())
+            except OSError:
+                fresh.close()
+                raise
+        except OSError as exc:
+            raise BagError(self.path, 'was removed while recording and cannot be created '
+                           f'again: {_reason(exc)}') from None
+        old, self._file = self._file, fresh
+        old.close()
+        if self.fsync == 'background':
+            self._syncer = _Syncer(self._file.fileno())
+        self.recreated += 1
+        if self.notify is not None:
+            self.notify(f'bag {self.path} was removed while recording: created again with '
+                        f'the {self._offset} bytes written so far; recording goes on')
 
     def close(self) -> None:
         """Write the last chunk, the summary, the footer and metadata.yaml. Safe to call twice."""
@@ -253,6 +291,7 @@ class BagWriter:
                 self._write_now(topic, 0, text)
             self._pending_metadata = []
             self._close_chunk()
+            self._check_linked()
             self._emit(mc.data_end_record(self._crc), sync=False)
             summary_start = self._offset
             groups = []
