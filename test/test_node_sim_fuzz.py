@@ -12,8 +12,10 @@ it from outside, as a user's nodes would:
   the oracle's exactly.
 * **a flood** (test/node_fuzz.py ``flood`` in a child process, on all four inputs, values that
   leave the vehicle as it is): no tick lost (every output stamp on the tick grid, none missing
-  or doubled), every output finite, the probe's own throttle steps still reach the tractive
-  force. The rate, gap p99 and latency are printed (``make soak`` floods 60 s at 10 kHz).
+  or doubled), every output finite, the sim's memory flat (< 5 MB growth while flooded), the
+  probe's own throttle steps (republished every 10 ms, as a controller does) still reach the
+  tractive force. The rate, gap p99 and latency are printed (``make soak`` floods 60 s at
+  10 kHz: test/soak_inputs.py).
 * **random SetParameters** (names, types, values, arrays, read-only and foreign names, one by one
   and atomically): the node never dies, every refusal has a one-line reason naming the
   parameter, a refused change leaves every value as it was, an accepted one is a valid
@@ -53,6 +55,7 @@ REL_TOL = 1e-9                   # same code, same inputs: round-off
 RATE_HZ = 100.0
 PERIOD_NS = 10_000_000
 COUNTERS = ('inputs_dropped', 'inputs_clamped', 'inputs_refused')
+RSS_FLAT_MB = 5.0                # the soak's goal for memory growth, also under a flood
 
 
 def close(a, b, rel=REL_TOL, abs_=1e-9):
@@ -186,6 +189,7 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
         assert ros.spin_until(lambda: sim_received(diag) > 1000 or flooder.poll() is not None,
                               60.0), 'the flood did not reach the sim'
         first = len(odom)
+        rss_start = rss_bytes(sim.proc.pid)
         latencies, level = [], 0.2
         for _ in range(steps):
             level = 0.8 if level == 0.2 else 0.2
@@ -206,6 +210,7 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
             ros.spin_for(0.3)
         last = len(odom)
         out, _ = flooder.communicate(timeout=duration_s + 60.0)
+        rss_end = rss_bytes(sim.proc.pid)
     finally:
         if flooder.poll() is None:
             flooder.kill()
@@ -231,9 +236,15 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
         'taken_by_sim': received, 'rate_hz': (len(window) - 1) / span_s,
         'gap_p99_periods': gaps[int(0.99 * (len(gaps) - 1))] / PERIOD_NS,
         'gap_max_periods': gaps[-1] / PERIOD_NS,
-        'latency_ms': sorted(latencies), 'ticks': len(odom)}
+        'latency_ms': sorted(latencies), 'ticks': len(odom),
+        'rss_growth_mb': (rss_end - rss_start) / 1e6}
     print('flood figures: ' + json.dumps(figures))
     return figures
+
+
+def rss_bytes(pid):
+    with open(f'/proc/{pid}/statm') as stream:
+        return int(stream.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
 
 
 def ros_tmp(node_process):
@@ -250,6 +261,7 @@ def test_flood_on_all_four_inputs_loses_no_tick(ros, launch_exe, params_file):
                                 steps=4)
     assert figures['taken_by_sim'] > 1000
     assert len(figures['latency_ms']) == 4
+    assert figures['rss_growth_mb'] < RSS_FLAT_MB, figures
 
 
 # ---------------------------------------------------------------------------- parameters
