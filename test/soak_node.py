@@ -99,7 +99,7 @@ def run_recorder(out_dir: str, segment_s: float) -> int:
     rclpy.init()
     node = rclpy.create_node('soak_recorder')
     state = {'recorder': None, 'segment': 0, 'last_odom': None, 'missed': 0, 'since': 0.0,
-             'max_gap': 0}
+             'max_gap': 0, 'publishers': set(), 'foreign': 0}
     log = open(os.path.join(out_dir, 'segments.jsonl'), 'a', buffering=1)
 
     def open_segment():
@@ -117,10 +117,22 @@ def run_recorder(out_dir: str, segment_s: float) -> int:
         rec.close()
         log.write(json.dumps({'path': str(rec.bag.path), 'counts': rec.counts,
                               'missed_ticks': state['missed'],
-                              'max_gap_ns': state['max_gap']}) + '\n')
+                              'max_gap_ns': state['max_gap'],
+                              'foreign_dropped': state['foreign']}) + '\n')
+        state['foreign'] = 0
 
-    def on_odom(data: bytes) -> None:
+    def on_odom(data: bytes, info) -> None:
+        # One sim in this domain: a second /odom publisher (another test that picked the same
+        # ROS_DOMAIN_ID by another rule) is counted and kept out of the bag.
+        # Told apart by tick index - publication sequence number, a constant for one sim.
         t = stamp_ns(data)
+        offset = t // TICK_NS - int(info['publication_sequence_number'])
+        publishers = state['publishers']
+        if not publishers:
+            publishers.add(offset)
+        elif offset not in publishers:
+            state['foreign'] += 1
+            return
         last = state['last_odom']
         if last is not None and t > last + TICK_NS:
             state['missed'] += (t - last) // TICK_NS - 1
@@ -382,6 +394,7 @@ def report(samples, records, checked, args):
     costs = [s['cost'] for s in rated]
     total_ticks = samples[-1]['ticks'] - samples[0]['ticks']
     recorded = sum(r['counts'].get('/odom', 0) for r in records)
+    foreign = sum(r.get('foreign_dropped', 0) for r in records)
     missed = sum(r['missed_ticks'] for r in records)
     wall = samples[-1]['t']
     print(f'soak figures ({wall / 60:.1f} min of wall time, {wall - args.warm_up:.0f} s after '
@@ -403,7 +416,8 @@ def report(samples, records, checked, args):
     print(f'  recorder: {recorded} odom messages in {len(records)} segments ({checked} checked '
           f'with the mcap reader), {missed} ticks missed by the recorder '
           f'({100 * missed / max(recorded + missed, 1):.2f} %: a Python subscriber behind a '
-          'sim at full speed)')
+          'sim at full speed); /odom messages of another publisher in the domain: '
+          f'{foreign}')
     if max(growth) >= RSS_GOAL_MB:
         problems.append(f'sim RSS grew {max(growth):.2f} MB after the warm-up (goal < '
                         f'{RSS_GOAL_MB:g} MB)')
