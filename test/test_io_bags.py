@@ -13,8 +13,9 @@ import pytest
 
 from vehicle_longdyn.io import bags
 from vehicle_longdyn.io.bags import schemas
-from vehicle_longdyn.interfaces import (FLOAT64, INPUT_TOPICS, INT8, JOINT_NAMES, JOINT_STATE,
-                                        ODOMETRY, RESULT_BAG_TOPICS, STRING)
+from vehicle_longdyn.interfaces import (ENERGY_CHANNELS, FLOAT64, INPUT_TOPICS, INT8,
+                                        JOINT_NAMES, JOINT_STATE, ODOMETRY, RESULT_BAG_TOPICS,
+                                        STRING)
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import load_config, resolve_config_path
 from vehicle_longdyn.physics.records import INPUT_COLUMNS, OUTPUT_COLUMNS, PedalCycle, SimResult
@@ -27,13 +28,15 @@ def make_cycle(n=300, seed=5):
                       gear=rng.integers(0, 6, n), road_grade=rng.uniform(-0.3, 0.3, n))
 
 
-def make_result(n=500, seed=6):
+def make_result(n=500, seed=6, energy=True):
     rng = np.random.default_rng(seed)
     cols = {name: rng.normal(size=n) for name in OUTPUT_COLUMNS}
     cols['time'] = np.round(np.arange(n) * 0.01, 9)
     cols['gear'] = rng.integers(0, 6, n)
     cols['front_wheel_speed'] = rng.normal(size=n)
     cols['rear_wheel_speed'] = rng.normal(size=n)
+    if energy:
+        cols.update((name, rng.uniform(0.0, 2.0, n)) for name in ENERGY_CHANNELS)
     return SimResult(**cols)
 
 
@@ -94,6 +97,30 @@ def test_pedal_bag_round_trip_rosbags_and_mcap(tmp_path):
         assert np.array_equal(values, getattr(cycle, key)), key
 
 
+def test_result_bag_energy_topics(tmp_path):
+    """Without energy channels no energy topic is written; without fuel_used (as in a live
+    recording of the sim) the reader integrates the fuel rate."""
+    plain = make_result(n=50, energy=False)
+    counts = bags.write_result_bag(str(tmp_path / 'plain'), plain)
+    assert set(counts) == {'/' + k for k in RESULT_BAG_TOPICS} - {
+        '/fuel_rate', '/fuel_used', '/battery_power', '/battery_soc'}
+    back = bags.read_result_bag(str(tmp_path / 'plain'))
+    assert all(back[name] is None for name in ENERGY_CHANNELS)
+    # a recording: a fuel rate ramp 1 + 2 t g/s over 0..0.49 s; its integral t + t^2 is
+    # what the trapezoids give exactly on a linear rate
+    n = 50
+    t = np.round(np.arange(n) * 0.01, 9)
+    live = SimResult(**make_result(n=n, energy=False).columns(),
+                     fuel_rate_g_per_s=1.0 + 2.0 * t)
+    path = str(tmp_path / 'live')
+    counts = bags.write_result_bag(path, live)
+    assert '/fuel_rate' in counts and '/fuel_used' not in counts
+    back = bags.read_result_bag(path)
+    assert np.allclose(back.fuel_rate_g_per_s, 1.0 + 2.0 * t, rtol=0, atol=1e-15)
+    assert np.allclose(back.fuel_g, t + t ** 2, rtol=0, atol=1e-13)
+    assert back.battery_soc is None and back.battery_power_w is None
+
+
 def test_result_bag_round_trip_rosbags_and_mcap(tmp_path):
     result = make_result()
     path = str(tmp_path / 'out')
@@ -109,6 +136,8 @@ def test_result_bag_round_trip_rosbags_and_mcap(tmp_path):
             assert np.array_equal(getattr(back, name), getattr(result, name)), name
     assert np.array_equal(back.front_wheel_speed, result.front_wheel_speed)
     assert np.array_equal(back.rear_wheel_speed, result.rear_wheel_speed)
+    for name in ENERGY_CHANNELS:
+        assert np.array_equal(back[name], result[name]), name
 
     generic = bags.read_bag(path)
     assert set(generic) == {'/' + k for k in RESULT_BAG_TOPICS} | {'/replay/metadata'}

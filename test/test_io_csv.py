@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vehicle_longdyn.io.config import load_config, resolve_config_path
-from vehicle_longdyn.interfaces import RESULT_CHANNELS
+from vehicle_longdyn.interfaces import ENERGY_CHANNELS, RESULT_CHANNELS
 from vehicle_longdyn.io.csvio import (CsvError, read_pedal_csv, read_result_csv,
                                       write_pedal_csv, write_result_csv)
 from vehicle_longdyn.physics.records import INPUT_COLUMNS, OUTPUT_COLUMNS, PedalCycle, SimResult
@@ -59,6 +59,31 @@ def test_result_round_trip_is_exact(tmp_path):
     back = read_result_csv(path)
     for name in OUTPUT_COLUMNS:
         assert np.array_equal(getattr(back, name), getattr(result, name)), name
+
+
+def test_energy_channels_round_trip_exactly_and_are_optional_on_read(tmp_path):
+    base = make_result()
+    rng = np.random.default_rng(9)
+    energy = {name: rng.uniform(0.0, 3.0, len(base)) for name in ENERGY_CHANNELS}
+    result = SimResult(**base.columns(), **energy)
+    path = str(tmp_path / 'e.csv')
+    write_result_csv(path, result)
+    with open(path) as stream:
+        assert stream.readline().strip() == ','.join(RESULT_CHANNELS + ENERGY_CHANNELS)
+    back = read_result_csv(path)
+    for name in ENERGY_CHANNELS:
+        assert np.array_equal(back[name], energy[name]), name
+    # a file with some of them (a battery car's two, in another order) reads just those
+    lines = ['battery_soc,' + ','.join(RESULT_CHANNELS) + ',battery_power_w']
+    lines += [f'0.5,{k / 10},1,2,3,0,5,1,{k},0,{1000 + k}' for k in range(3)]
+    back = read_result_csv(write(tmp_path, '\n'.join(lines) + '\n', 'b.csv'))
+    assert back.battery_soc.tolist() == [0.5] * 3
+    assert back.battery_power_w.tolist() == [1000.0, 1001.0, 1002.0]
+    assert back.fuel_g is None and back.fuel_rate_g_per_s is None
+    bad = write(tmp_path, ','.join(RESULT_CHANNELS) + ',fuel_g\n0,1,2,3,0,5,1,0,0,oops\n',
+                'bad.csv')
+    with pytest.raises(CsvError, match=r"bad.csv:2: fuel_g = 'oops' is not a number"):
+        read_result_csv(bad)
 
 
 def test_reader_accepts_any_column_order_comments_blank_lines_and_float_gears(tmp_path):

@@ -9,8 +9,9 @@ here, and only here:
 * **message types** (ROS 2 type names, as rosbag2 writes them): :data:`FLOAT64`, :data:`INT8`,
   :data:`STRING`, :data:`ODOMETRY`, :data:`JOINT_STATE`, :data:`CLOCK`.
 * **topics** (relative names, so a namespace or a remap moves them; ``/clock`` is absolute):
-  :data:`INPUT_TOPICS` (the sim's four inputs), :data:`OUTPUT_TOPICS` (what the sim publishes),
-  :data:`RESULT_BAG_TOPICS` (a result bag: the outputs plus ``acceleration``),
+  :data:`INPUT_TOPICS` (the sim's four inputs), :data:`OUTPUT_TOPICS` (what the sim publishes,
+  :data:`ENERGY_TOPICS` among them), :data:`RESULT_BAG_TOPICS` (a result bag: the outputs plus
+  ``acceleration`` and ``fuel_used``),
   :data:`COASTDOWN_RECORDED_TOPICS`, the coast-down node's own ``~/run_marker`` and
   ``~/metadata``.
 * **QoS** as plain data (:class:`QosSpec`); :func:`rclpy_qos` turns one into an
@@ -36,7 +37,8 @@ __all__ = [
     'FLOAT64', 'INT8', 'STRING', 'ODOMETRY', 'JOINT_STATE', 'CLOCK', 'DIAGNOSTIC_ARRAY',
     'TWIST_STAMPED', 'ACCEL_STAMPED', 'WRENCH_STAMPED', 'STAMPED_OUTPUT_TOPICS',
     'GROUND_TRUTH_TOPICS', 'GROUND_TRUTH_PREFIX', 'SENSED_OUTPUTS',
-    'INPUT_TOPICS', 'OUTPUT_TOPICS', 'RESULT_BAG_TOPICS', 'COASTDOWN_RECORDED_TOPICS',
+    'INPUT_TOPICS', 'ENERGY_TOPICS', 'OUTPUT_TOPICS', 'RESULT_BAG_TOPICS',
+    'COASTDOWN_RECORDED_TOPICS',
     'CLOCK_TOPIC', 'RUN_MARKER_TOPIC', 'METADATA_TOPIC', 'METADATA_TOPIC_SUFFIX', 'RESET_SERVICE',
     'STEP_SERVICE', 'STEP_TOPIC', 'DIAGNOSTICS_TOPIC',
     'ODOM_FRAME', 'BASE_FRAME', 'JOINT_NAMES',
@@ -72,13 +74,21 @@ WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 #: The sim's inputs (and a pedal-cycle bag's topics), in the order of a pedal CSV.
 INPUT_TOPICS: Dict[str, str] = {'throttle': FLOAT64, 'brake': FLOAT64, 'gear': INT8,
                                 'road_grade': FLOAT64}
+#: The sim's energy outputs: ``fuel_rate`` (g/s), ``battery_power`` (W at the battery
+#: terminals, positive discharging), ``battery_soc`` (0..1); 0 where the powertrain has no
+#: such source (no fuel on an electric car, no traction battery on an engine car).
+ENERGY_TOPICS: Dict[str, str] = {'fuel_rate': FLOAT64, 'battery_power': FLOAT64,
+                                 'battery_soc': FLOAT64}
 #: What the sim publishes at ``rate_hz`` (``/clock`` aside).
 OUTPUT_TOPICS: Dict[str, str] = {
     'speed': FLOAT64, 'wheel_speed': FLOAT64, 'tractive_force': FLOAT64, 'slip': FLOAT64,
     'engine_speed': FLOAT64, 'current_gear': INT8, 'odom': ODOMETRY, 'joint_states': JOINT_STATE,
+    **ENERGY_TOPICS,
 }
-#: A result bag: the sim's outputs plus ``acceleration`` (m/s^2), so CSV -> bag -> CSV is exact.
-RESULT_BAG_TOPICS: Dict[str, str] = {**OUTPUT_TOPICS, 'acceleration': FLOAT64}
+#: A result bag: the sim's outputs plus ``acceleration`` (m/s^2) and ``fuel_used`` (g burnt
+#: since the start, what the sim reports in /diagnostics), so CSV -> bag -> CSV is exact.
+RESULT_BAG_TOPICS: Dict[str, str] = {**OUTPUT_TOPICS, 'acceleration': FLOAT64,
+                                     'fuel_used': FLOAT64}
 #: Stamped outputs of the sim (frame ``base_link``; the stamp is when the value was true, see
 #: ``io/sensors.py``): ``velocity`` twist.linear.x = speed (m/s), ``accel`` accel.linear.x =
 #: acceleration (m/s^2), ``wrench`` force.x = tractive force (N).

@@ -6,7 +6,9 @@ Formats (docs/interfaces.md#csv): the columns are the channel names of
 * pedal cycle: ``time_s,throttle,brake,gear,road_grade`` - pedals 0..1, gear 0 (neutral) or
   1..N, road grade rise/run.  Inputs are held (zero-order) between samples.
 * result: ``time_s,speed_m_per_s,wheel_speed_rad_per_s,tractive_force_n,slip,``
-  ``engine_speed_rad_per_s,gear,distance_m,acceleration_m_per_s2``.
+  ``engine_speed_rad_per_s,gear,distance_m,acceleration_m_per_s2``, then the energy channels
+  ``fuel_rate_g_per_s,fuel_g,battery_power_w,battery_soc`` (written when the result has them,
+  as every simulator result does; optional on read, each on its own).
 
 Reading rules: the first non-blank, non-``#`` line is the header; the columns may come in any
 order and extra columns are ignored; blank lines and lines starting with ``#`` are skipped.
@@ -33,8 +35,8 @@ import warnings
 
 import numpy as np
 
-from vehicle_longdyn.interfaces import (DEPRECATED_CHANNELS, GEAR, INPUT_CHANNELS, NS_PER_S,
-                                        RESULT_CHANNELS, TIME_S)
+from vehicle_longdyn.interfaces import (DEPRECATED_CHANNELS, ENERGY_CHANNELS, GEAR,
+                                        INPUT_CHANNELS, NS_PER_S, RESULT_CHANNELS, TIME_S)
 from vehicle_longdyn.physics.records import (INPUT_COLUMNS, InputError, OUTPUT_COLUMNS,
                                              PedalCycle, SimResult)
 
@@ -126,9 +128,14 @@ def _columns(path: str, header: Tuple[int, List[str]], required: Sequence[str]) 
 
 
 def _parse_table(path: str, required: Sequence[str], int_columns: Sequence[str] = (GEAR,),
-                 time_column: str = TIME_S):
+                 time_column: str = TIME_S, optional: Sequence[str] = ()):
+    """The values of the ``required`` columns and of those of ``optional`` the header has."""
     header, rows = _rows(path)
     index = _columns(path, header, required)
+    present = [name for name in optional if name in header[1]]
+    if present:
+        index += _columns(path, header, present)
+        required = tuple(required) + tuple(present)
     n_fields = len(header[1])
     if not rows:
         raise CsvError(path, None, 'has a header but no data rows')
@@ -247,17 +254,23 @@ def write_pedal_csv(path: str, cycle: PedalCycle) -> None:
 
 
 def write_result_csv(path: str, result: SimResult) -> None:
-    """Write a :class:`SimResult` with the result channels of docs/interfaces.md#csv."""
+    """Write a :class:`SimResult` with the result channels of docs/interfaces.md#csv, then
+    the energy channels the result has."""
     data = result.columns()
     data['gear'] = np.asarray(data['gear']).astype(np.int64)
-    _write_table(path, RESULT_CHANNELS, {c: data[f] for c, f in _RESULT_FIELDS.items()})
+    table = {c: data[f] for c, f in _RESULT_FIELDS.items()}
+    energy = [c for c in ENERGY_CHANNELS if getattr(result, c) is not None]
+    table.update((c, getattr(result, c)) for c in energy)
+    _write_table(path, RESULT_CHANNELS + tuple(energy), table)
 
 
 def read_result_csv(path: str) -> SimResult:
     """Read a result CSV written by :func:`write_result_csv` (or by hand) into a SimResult."""
     path = os.fspath(path)
-    values, _ = _parse_table(path, RESULT_CHANNELS)
+    values, _ = _parse_table(path, RESULT_CHANNELS, optional=ENERGY_CHANNELS)
     arrays = {field: np.asarray(values[channel],
                                 dtype=np.int64 if channel == GEAR else np.float64)
               for channel, field in _RESULT_FIELDS.items()}
+    arrays.update((c, np.asarray(values[c], dtype=np.float64)) for c in ENERGY_CHANNELS
+                  if c in values)
     return SimResult(**arrays)

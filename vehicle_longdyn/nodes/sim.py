@@ -54,6 +54,7 @@ from vehicle_longdyn.nodes.parameters import (declare_parameters, runtime_parame
 from vehicle_longdyn.nodes.sensors import SensedOutputs
 from vehicle_longdyn.nodes.settings import sim_parameter_specs, SIM_PARAMETERS
 from vehicle_longdyn.nodes.tick_clock import Due, TickClock
+from vehicle_longdyn.physics.fuel import FUELS
 from vehicle_longdyn.physics.params import ParameterError
 from vehicle_longdyn.physics.model import Simulator
 from vehicle_longdyn.physics.records import MAX_ABS_GRADE
@@ -69,6 +70,7 @@ class _OutputMessages:
     def __init__(self):
         self.clock = ClockMsg()
         self.gear = Int8()
+        self.fuel_rate, self.battery_power, self.battery_soc = Float64(), Float64(), Float64()
         self.joints = JointState()
         self.joints.name = list(JOINT_NAMES)
 
@@ -127,6 +129,9 @@ class SimNode(Node):
         self._outputs = SensedOutputs(self, self._sensor_settings, node_cfg.rate_hz)
         self._pub_gear = self.create_publisher(Int8, 'current_gear', OUTPUT_QOS)
         self._pub_joints = self.create_publisher(JointState, 'joint_states', OUTPUT_QOS)
+        self._pub_fuel_rate = self.create_publisher(Float64, 'fuel_rate', OUTPUT_QOS)
+        self._pub_battery_power = self.create_publisher(Float64, 'battery_power', OUTPUT_QOS)
+        self._pub_battery_soc = self.create_publisher(Float64, 'battery_soc', OUTPUT_QOS)
         self._pub_clock = (self.create_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
                            if node_cfg.publish_clock else None)
 
@@ -318,7 +323,8 @@ class SimNode(Node):
         st = self._sim.state
         values = (st.speed, st.wheel_speed, st.tractive_force, st.slip, st.engine_speed,
                   st.distance, st.front_wheel_speed, st.rear_wheel_speed,
-                  st.front_wheel_angle, st.rear_wheel_angle, st.engine_angle)
+                  st.front_wheel_angle, st.rear_wheel_angle, st.engine_angle,
+                  st.fuel_rate_g_per_s, st.battery_power_w, st.battery_soc)
         if not all(math.isfinite(float(v)) for v in values):
             self._warn_throttled('nan', 'the physics produced a non-finite value: outputs of '
                                  'this tick not published (call ~/reset)')
@@ -330,6 +336,12 @@ class SimNode(Node):
             self._pub_clock.publish(out.clock)
         # Messages are reused: publish() serialises synchronously.
         self._outputs.publish(self._tick_ns, st)
+        for pub, msg, value in ((self._pub_fuel_rate, out.fuel_rate, st.fuel_rate_g_per_s),
+                                (self._pub_battery_power, out.battery_power,
+                                 st.battery_power_w),
+                                (self._pub_battery_soc, out.battery_soc, st.battery_soc)):
+            msg.data = float(value)
+            pub.publish(msg)
         out.gear.data = int(st.gear)
         self._pub_gear.publish(out.gear)
 
@@ -391,6 +403,7 @@ class SimNode(Node):
             'inputs_dropped': total.get('inputs_dropped', 0),
             'warnings': ' | '.join(self._health.active_warnings()),
         }
+        values.update(energy_values(self._config, self._sim.state))
         return level, message, values
 
     def _watch_stopped_clock(self, stopped: bool, elapsed_s: float) -> None:
@@ -499,12 +512,21 @@ HELP = NodeHelp(
     prog='sim', reference='docs/tools/sim.md', parameters=sim_parameter_specs,
     summary='The simulator node: the vehicle physics at a fixed rate. Subscribes throttle, '
             'brake, road_grade (std_msgs/Float64) and gear (std_msgs/Int8); publishes speed, '
-            'wheel_speed, tractive_force, slip, engine_speed (Float64), current_gear (Int8), '
+            'wheel_speed, tractive_force, slip, engine_speed, fuel_rate, battery_power, '
+            'battery_soc (Float64), current_gear (Int8), '
             'odom, joint_states, the stamped velocity, accel, wrench, the true values on '
             '~/ground_truth/* (with the sensors.* models on the others), /diagnostics (1 Hz) '
             'and, with publish_clock, /clock; '
             'services ~/reset and, with lockstep, ~/step (or a message on step). Ctrl-C '
             'stops it (exit 0); a bad params file is one line and exit 2.')
+
+
+def energy_values(config, state) -> dict:
+    """The cumulative energy keys of the sim's /diagnostics: fuel burnt since the start (g
+    and L of the config's fuel) and the battery's state of charge."""
+    fuel_g = float(state.fuel_g)
+    litres = fuel_g / (1000.0 * FUELS[config.engine.fuel_type].density_kg_per_l)
+    return {'fuel_g': fuel_g, 'fuel_l': litres, 'battery_soc': float(state.battery_soc)}
 
 
 def _health_kind(key: str) -> str:

@@ -127,7 +127,9 @@ def pack(config, p, tab):
 
 
 def init_state(p, s):
-    s[SOC] = p[SOC0]
+    # a powertrain without a traction battery reports SOC 0 (nothing stored), not the
+    # unused battery.initial_soc
+    s[SOC] = p[SOC0] if p[ACTIVE] > 0.5 else 0.0
 
 
 @jit

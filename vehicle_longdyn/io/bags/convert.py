@@ -9,9 +9,12 @@
   an error unless ``defaults`` names it.  :func:`write_pedal_bag` writes all four topics at
   every sample, stamped ``start_ns + time``.
 * simulator outputs (:func:`write_result_bag`, :func:`read_result_bag`): the sim's output
-  topics (``speed`` ... ``odom``, ``joint_states``) plus ``acceleration`` (Float64, m/s^2) so a
-  result survives CSV -> bag -> CSV without loss.  Every message of one output sample has the
-  same log time and header stamp: sim time (``start_ns`` + t, default start 0).
+  topics (``speed`` ... ``odom``, ``joint_states``, the energy topics ``fuel_rate``,
+  ``battery_power``, ``battery_soc``) plus ``acceleration`` (Float64, m/s^2) and
+  ``fuel_used`` (Float64, g since the start) so a result survives CSV -> bag -> CSV without
+  loss.  Every message of one output sample has the same log time and header stamp: sim time
+  (``start_ns`` + t, default start 0).  The energy topics are written when the result has the
+  energy channels (every simulator result does) and are optional on read.
 
 Times: log times are int nanoseconds, sim time ``t`` s is stored as ``start_ns +
 round(t * 1e9)``; a time with at most 9 decimals (every CSV time) comes back as the very same
@@ -29,8 +32,9 @@ import warnings
 
 import numpy as np
 
-from vehicle_longdyn.interfaces import (INPUT_TOPICS, JOINT_NAMES, JOINT_STATE, NS_PER_S,
-                                        ODOMETRY, RESULT_BAG_TOPICS)
+from vehicle_longdyn.interfaces import (BATTERY_POWER_W, BATTERY_SOC, FUEL_G,
+                                        FUEL_RATE_G_PER_S, INPUT_TOPICS, JOINT_NAMES,
+                                        JOINT_STATE, NS_PER_S, ODOMETRY, RESULT_BAG_TOPICS)
 from vehicle_longdyn.io.bags.reader import bag_info, bag_topics, read_bag
 from vehicle_longdyn.io.bags.schemas import (BagError, BagWarning, CDR_LE, FLOAT64_LE, INT8_LE,
                                              joint_velocities, odom_x, Series, serialize,
@@ -185,7 +189,12 @@ def write_result_bag(path, result: SimResult, *, namespace: str = '/', start_ns:
     speed = floats['speed']
     joint_cols = [p.tolist() for p in positions] + [front.tolist(), rear.tolist(),
                                                     engine.tolist()]
-    names = {key: topic_name(key, namespace) for key in RESULT_BAG_TOPICS}
+    energy = {topic: np.asarray(getattr(result, channel), dtype=np.float64).tolist()
+              for topic, channel in ENERGY_BAG_TOPICS.items()
+              if getattr(result, channel) is not None}
+    topics = {k: t for k, t in RESULT_BAG_TOPICS.items()
+              if k not in ENERGY_BAG_TOPICS or k in energy}
+    names = {key: topic_name(key, namespace) for key in topics}
     cdr = templates()
     odom_buf, odom_stamp, odom_off = cdr[ODOMETRY]
     js_buf, js_stamp, js_off = cdr[JOINT_STATE]
@@ -198,10 +207,11 @@ def write_result_bag(path, result: SimResult, *, namespace: str = '/', start_ns:
         if metadata is not None:
             bag.write_metadata(metadata, metadata_topic, int(times_ns[0]) if len(times_ns)
                                else int(start_ns))
-        for key, msgtype in RESULT_BAG_TOPICS.items():
+        for key, msgtype in topics.items():
             bag.add_topic(names[key], msgtype)
         write = bag.write_raw_sample
         float_topics = [(names[key], floats[key]) for key in order]
+        energy_topics = [(names[key], col) for key, col in energy.items()]
         gear_topic, odom_topic = names['current_gear'], names['odom']
         js_topic, acc_topic, acc = names['joint_states'], names['acceleration'], \
             floats['acceleration']
@@ -218,8 +228,14 @@ def write_result_bag(path, result: SimResult, *, namespace: str = '/', start_ns:
                 pack_d(js_buf, off, col[k])
             items.append((js_topic, bytes(js_buf)))
             items.append((acc_topic, pack_f(CDR_LE, acc[k])))
+            items.extend((topic, pack_f(CDR_LE, col[k])) for topic, col in energy_topics)
             write(t_ns, items)
         return dict(bag.counts)
+
+
+#: The result bag's energy topics -> the result channel each carries.
+ENERGY_BAG_TOPICS = {'fuel_rate': FUEL_RATE_G_PER_S, 'fuel_used': FUEL_G,
+                     'battery_power': BATTERY_POWER_W, 'battery_soc': BATTERY_SOC}
 
 
 def _hold(series: Series, times_ns: np.ndarray) -> np.ndarray:
@@ -232,7 +248,10 @@ def read_result_bag(path, *, namespace: str = '/', start_ns: int = 0) -> SimResu
 
     Other topics are sampled at the ``speed`` times (zero-order hold), distance comes from
     ``odom``, the wheel speeds from ``joint_states`` when present; without an ``acceleration``
-    topic (a live recording of the sim) the acceleration is the gradient of the speed.
+    topic (a live recording of the sim) the acceleration is the gradient of the speed.  The
+    energy channels come from their topics when present; without ``fuel_used`` (a live
+    recording: the sim reports the cumulative fuel in /diagnostics) the fuel is the
+    trapezoidal integral of ``fuel_rate`` from 0 at the first sample.
     """
     path = Path(os.fspath(path))
     names = {key: topic_name(key, namespace) for key in RESULT_BAG_TOPICS}
@@ -244,7 +263,7 @@ def read_result_bag(path, *, namespace: str = '/', start_ns: int = 0) -> SimResu
         have = ', '.join(sorted(available)) or 'none'
         raise BagError(path, f'not a simulator output bag for namespace {namespace!r}: missing '
                        f'{", ".join(missing)} (topics: {have})')
-    wanted = list(required) + [k for k in ('joint_states', 'acceleration')
+    wanted = list(required) + [k for k in ('joint_states', 'acceleration', *ENERGY_BAG_TOPICS)
                                if names[k] in available]
     data = read_bag(path, [names[k] for k in wanted],
                     types={names[k]: RESULT_BAG_TOPICS[k] for k in wanted},
@@ -265,13 +284,19 @@ def read_result_bag(path, *, namespace: str = '/', start_ns: int = 0) -> SimResu
         cols['acceleration'] = np.gradient(cols['speed'], cols['time'])
     else:
         cols['acceleration'] = np.zeros(len(times_ns))
-    extra = {}
+    extra = {channel: _hold(data[names[key]], times_ns).astype(np.float64)
+             for key, channel in ENERGY_BAG_TOPICS.items() if key in wanted}
+    if FUEL_RATE_G_PER_S in extra and FUEL_G not in extra:
+        rate, t = extra[FUEL_RATE_G_PER_S], cols['time']
+        extra[FUEL_G] = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1])
+                                                         * np.diff(t))])
     if 'joint_states' in wanted:
         js = data[names['joint_states']]
         velocities = joint_velocities(js.values, JOINT_NAMES[:2])
         if velocities is not None:
-            extra = {'front_wheel_speed': _hold(Series(js.times_ns, velocities[0]), times_ns),
-                     'rear_wheel_speed': _hold(Series(js.times_ns, velocities[1]), times_ns)}
+            extra.update(
+                front_wheel_speed=_hold(Series(js.times_ns, velocities[0]), times_ns),
+                rear_wheel_speed=_hold(Series(js.times_ns, velocities[1]), times_ns))
     return SimResult(**cols, **extra)
 
 
