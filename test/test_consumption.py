@@ -42,6 +42,33 @@ def test_battery_figures_at_the_battery_and_the_plug():
     assert '41.7 Wh/km at the battery' in text and 'stabilized 505-1369 s' in text
 
 
+def test_us06_city_is_its_two_spans_and_highway_the_middle():
+    # EPA's US06 bags: city 0-130 s and 495 s to the end, highway 130-495 s; a car at
+    # 10 m/s in the city and 30 m/s on the highway burning 1 g/s and 3 g/s
+    t = np.arange(0.0, 600.01, 0.25)
+    on_highway = (t >= 130.0) & (t < 495.0)
+    v = np.where(on_highway, 30.0, 10.0)
+    rate = np.where(on_highway, 3.0, 1.0)
+    d = np.concatenate([[0.0], np.cumsum(0.25 * v[:-1])])
+    f = np.concatenate([[0.0], np.cumsum(0.25 * rate[:-1])])
+    rows = consumption(t, d, fuel_g=f, phases=phases_of('us06', 600.0))
+    assert [r.name for r in rows] == ['cycle', 'city', 'highway']
+    cycle, city, highway = rows
+    city_s, highway_s = 130.0 + 105.0, 365.0
+    assert city.spans == ((0.0, 130.0), (495.0, 600.0))
+    assert (city.start_s, city.end_s) == (0.0, 600.0)
+    assert city.distance_km == pytest.approx(10.0 * city_s / 1000.0)
+    assert city.fuel_g == pytest.approx(city_s)
+    assert highway.distance_km == pytest.approx(30.0 * highway_s / 1000.0)
+    assert highway.fuel_g == pytest.approx(3.0 * highway_s)
+    # petrol 0.7475 kg/L: g per km / 747.5 g/L x 100
+    assert city.l_per_100km == pytest.approx(1.0 / 10.0 * 1000.0 / 747.5 * 100.0)
+    assert highway.l_per_100km == pytest.approx(3.0 / 30.0 * 1000.0 / 747.5 * 100.0)
+    assert cycle.fuel_g == pytest.approx(city.fuel_g + highway.fuel_g)
+    assert 'city 0-130+495-600 s 2.350 km' in format_consumption(rows)
+    assert city.as_dict()['spans'] == [[0.0, 130.0], [495.0, 600.0]]
+
+
 def test_phases_of_clips_and_knows_only_shipped_cycles():
     assert phases_of('hwfet', 765.0) == ()
     assert phases_of('mine', 100.0) == ()

@@ -14,8 +14,12 @@ in time, exact on an output grid that contains the boundaries).
 Phases (:data:`CYCLE_PHASES`) as the regulations define them: WLTC class 3b (UN GTR 15)
 low 0-589 s, medium 589-1022 s, high 1022-1477 s, extra high 1477-1800 s; UDDS (40 CFR 86,
 appendix I) the cold-start transient phase 0-505 s and the stabilized phase 505 s to the
-end (the FTP-75's hot phase repeats the first 505 s after a soak); NEDC (UN R83) urban ECE
-0-780 s, extra-urban EUDC 780-1180 s. HWFET and US06 are one phase.
+end; NEDC (UN R83) urban ECE 0-780 s, extra-urban EUDC 780-1180 s; US06 (40 CFR 600.115,
+the 5-cycle method's two bags) city 0-130 s and 495 s to the end, highway 130-495 s.  A phase
+named more than once (US06 city) is one row over all its spans.  HWFET is one phase (one
+bag).  The FTP-75's hot-start phase repeats the UDDS's first 505 s after a 10 min soak: the
+model has no thermal state, so its figures would be the cold phase's and it is not reported
+(nor is the FTP's 43/57 cold/hot weighting).
 """
 
 from __future__ import annotations
@@ -35,13 +39,16 @@ CYCLE_PHASES = {
                      ('high', 1022.0, 1477.0), ('extra_high', 1477.0, 1800.0)),
     'udds': (('cold_transient', 0.0, 505.0), ('stabilized', 505.0, None)),
     'nedc': (('urban', 0.0, 780.0), ('extra_urban', 780.0, None)),
+    'us06': (('city', 0.0, 130.0), ('highway', 130.0, 495.0), ('city', 495.0, None)),
 }
 
 
 @dataclass(frozen=True)
 class PhaseConsumption:
     """Figures of one phase (or of the whole cycle, ``name == 'cycle'``); None when the run
-    has no such source (no fuel model, no battery) or the phase has no distance."""
+    has no such source (no fuel model, no battery) or the phase has no distance.  ``spans``
+    are the phase's time spans (one, or several for a phase such as US06 city);
+    ``start_s``/``end_s`` the first start and the last end."""
 
     name: str
     start_s: float
@@ -54,9 +61,12 @@ class PhaseConsumption:
     battery_wh: Optional[float] = None
     battery_wh_per_km: Optional[float] = None
     plug_wh_per_km: Optional[float] = None
+    spans: Tuple[Tuple[float, float], ...] = ()
 
     def as_dict(self) -> dict:
-        return dict(self.__dict__)
+        out = dict(self.__dict__)
+        out['spans'] = [list(span) for span in self.spans]
+        return out
 
 
 def phases_of(cycle_name: str, duration_s: float) -> Tuple[Tuple[str, float, float], ...]:
@@ -76,7 +86,8 @@ def _per_km(value, km):
 def consumption(time_s, distance_m, *, fuel_g=None, fuel_type: str = 'petrol',
                 battery_energy_j=None, charger_efficiency: float = 0.9,
                 phases: Sequence[Tuple[str, float, float]] = ()):
-    """Whole-cycle figures, then one :class:`PhaseConsumption` per phase (a list)."""
+    """Whole-cycle figures, then one :class:`PhaseConsumption` per phase name (a list, in
+    the order of first appearance; the spans of a name are added up)."""
     if not 0.0 < charger_efficiency <= 1.0:
         raise ValueError(f'charger_efficiency = {charger_efficiency!r} is invalid: allowed > 0 '
                          'and <= 1')
@@ -87,13 +98,17 @@ def consumption(time_s, distance_m, *, fuel_g=None, fuel_type: str = 'petrol',
         fuel = FUELS[fuel_type]
     if battery_energy_j is not None:
         series['b'] = np.asarray(battery_energy_j, dtype=float)
-    spans = [('cycle', float(t[0]), float(t[-1]))] + list(phases)
+    spans = {'cycle': [(float(t[0]), float(t[-1]))]}
+    for name, start, end in phases:
+        spans.setdefault(name, []).append((float(start), float(end)))
     out = []
-    for name, start, end in spans:
-        delta = {k: float(np.interp(end, t, v) - np.interp(start, t, v))
+    for name, parts in spans.items():
+        delta = {k: sum(float(np.interp(end, t, v) - np.interp(start, t, v))
+                        for start, end in parts)
                  for k, v in series.items()}
         km = delta['d'] / 1000.0
-        row = dict(name=name, start_s=float(start), end_s=float(end), distance_km=km)
+        row = dict(name=name, start_s=parts[0][0], end_s=parts[-1][1], distance_km=km,
+                   spans=tuple(parts))
         if 'f' in delta:
             litres = delta['f'] / (1000.0 * fuel.density_kg_per_l)
             row.update(fuel_g=delta['f'], fuel_l=litres,
@@ -136,7 +151,9 @@ def format_consumption(rows) -> str:
     """The printed table: one line per row, the figures the run has."""
     lines = []
     for r in rows:
-        parts = [f'{r.name} {r.start_s:.0f}-{r.end_s:.0f} s {r.distance_km:.3f} km']
+        when = '+'.join(f'{a:.0f}-{b:.0f}' for a, b in r.spans) if r.spans \
+            else f'{r.start_s:.0f}-{r.end_s:.0f}'
+        parts = [f'{r.name} {when} s {r.distance_km:.3f} km']
         if r.l_per_100km is not None:
             parts.append(f'{r.l_per_100km:.2f} L/100 km, CO2 {r.co2_g_per_km:.1f} g/km')
         elif r.fuel_g is not None:

@@ -17,7 +17,8 @@ violations (target +-2 km/h, +-1 s), each with where and why (full throttle = th
 cannot accelerate harder; full brake; gear shift = drive interrupted; tracking = the
 controller); then what the cycle costs (L/100 km and CO2 g/km, or Wh/km at the battery and at
 the plug) for the whole cycle and per phase (WLTC low/medium/high/extra high, UDDS cold
-transient and stabilized, NEDC urban and extra-urban).  ``--json`` writes the same figures.
+transient and stabilized, NEDC urban and extra-urban, US06 city and highway).  ``--json``
+writes the same figures.
 Every error is one line on stderr and exit status 2.
 """
 

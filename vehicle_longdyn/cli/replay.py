@@ -53,8 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='replace existing outputs (--output, --plot)')
     p.add_argument('--plot', metavar='FILE.png', help='also write a plot of the run')
     p.add_argument('--phases', metavar='CYCLE',
-                   help='report consumption per phase of this cycle (wltc_class3b, udds, nedc; '
-                        'default: the cycle the input is named after, if any)')
+                   help='report consumption per phase of this cycle (wltc_class3b, udds, nedc, '
+                        'us06; default: the cycle the input is named after, if any)')
     return p
 
 
