@@ -191,3 +191,34 @@ def test_coastdown_and_replay_tasks_against_hand_numbers(tmp_path):
     assert rp['distance_m'] == pytest.approx(float(np.trapezoid(v, t)), rel=0.01)
     assert rp['duration_s'] == pytest.approx(float(t[-1] - t[0]), abs=1.0)
     assert rp['source_energy_j'] > rp['aero_energy_j'] + rp['rolling_energy_j'] > 0
+
+
+def test_drive_cycle_and_replay_kpis_carry_what_the_cycle_costs(tmp_path):
+    """Fuel and battery KPIs from the run's energy terms, by hand: petrol 44.3 MJ/kg and
+    0.7475 kg/L, CO2 2295.4 g/L (IPCC 2006, EN 228); ev.yaml 75 kWh from SOC 0.9, charger
+    90 %. An engine car has no battery figures, an electric one no fuel figures."""
+    cycle = tmp_path / 'hop.csv'
+    cycle.write_text('time_s,speed_m_per_s\n0,0\n5,0\n25,15\n45,15\n60,0\n70,0\n')
+    table = sweep(study(base=['sedan', 'ev'], tasks={'drive_cycle': {'cycles': [str(cycle)]}}),
+                  str(tmp_path / 'out'), scheduler='none', progress=False, plots=False)
+    sedan, ev = table.to_pylist()
+    assert sedan['error'] is None and ev['error'] is None
+    km = sedan['distance_m'] / 1000.0
+    fuel_g = sedan['fuel_energy_j'] / 44.3e6 * 1000.0
+    litres = fuel_g / 747.5
+    assert sedan['fuel_g'] == pytest.approx(fuel_g, rel=1e-12)
+    assert sedan['fuel_l_per_100km'] == pytest.approx(100.0 * litres / km, rel=1e-12)
+    assert sedan['co2_g_per_km'] == pytest.approx(litres * 0.7475 * 44.3 * 69.3 / km, rel=1e-12)
+    assert 5.0 < sedan['fuel_l_per_100km'] < 25.0        # a 2 L car on a stop-and-go hop
+    assert all(sedan[k] is None for k in ('battery_wh', 'battery_wh_per_km', 'plug_wh_per_km',
+                                          'regen_wh', 'final_battery_soc'))
+    km = ev['distance_m'] / 1000.0
+    wh = ev['battery_energy_j'] / 3600.0
+    assert ev['battery_wh'] == pytest.approx(wh, rel=1e-12)
+    assert ev['battery_wh_per_km'] == pytest.approx(wh / km, rel=1e-12)
+    assert ev['plug_wh_per_km'] == pytest.approx(wh / km / 0.9, rel=1e-12)
+    assert ev['regen_wh'] == pytest.approx(ev['regen_energy_j'] / 3600.0, rel=1e-12)
+    assert 0.0 < ev['regen_wh'] < wh, 'the stop from 15 m/s regenerates'
+    assert ev['final_battery_soc'] == pytest.approx(0.9 - wh / 75e3, rel=1e-12)
+    assert 80.0 < ev['battery_wh_per_km'] < 400.0
+    assert all(ev[k] is None for k in ('fuel_g', 'fuel_l_per_100km', 'co2_g_per_km'))

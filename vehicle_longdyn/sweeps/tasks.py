@@ -12,7 +12,12 @@ unit):
   ``gear_<i>_max_grade`` (:func:`~vehicle_longdyn.analysis.performance_report`).
 * ``drive_cycle``: the trace statistics of the driver model (``rms_error_m_per_s``,
   ``max_error_m_per_s``, ``violation_count``, ``violation_duration_s``), ``duration_s``,
-  ``distance_m`` and the simulator's energy terms ``<term>_energy_j``.
+  ``distance_m``, the simulator's energy terms ``<term>_energy_j`` and what the cycle costs
+  (:data:`CONSUMPTION_KPIS`, null where the powertrain has no such figure): ``fuel_g``,
+  ``fuel_l_per_100km``, ``co2_g_per_km`` for an engine with a fuel model; ``battery_wh``
+  (drawn, net of regeneration), ``battery_wh_per_km``, ``plug_wh_per_km``, ``regen_wh``
+  and ``final_battery_soc`` for an electric car
+  (:func:`~vehicle_longdyn.analysis.consumption.consumption`).
 * ``coastdown``: a virtual coast-down on the simulator (neutral coasts in alternating
   directions, wind and grade flipping with the direction, seeded Gaussian noise on speed,
   wheel speed and tractive force) fitted with :func:`~vehicle_longdyn.coastdown.fit_coastdown`,
@@ -21,7 +26,7 @@ unit):
   ``rotating_inertia_rel_error`` (relative, signed), ``f1_error_n_s_per_m``, ``run_count``,
   ``precision_passed`` (GTR 15, 1 or 0).
 * ``replay``: a pedal cycle on the simulator: ``duration_s``, ``distance_m``,
-  ``max_speed_m_per_s``, ``mean_speed_m_per_s`` and the energy terms.
+  ``max_speed_m_per_s``, ``mean_speed_m_per_s``, the energy terms and the consumption KPIs.
 """
 
 from __future__ import annotations
@@ -62,18 +67,21 @@ TASK_OPTIONS: Dict[str, Dict[str, Any]] = {
 }
 
 ENERGY_KPIS = tuple(f'{term}_energy_j' for term in ENERGY_TERMS + ('stored',))
+CONSUMPTION_KPIS = ('fuel_g', 'fuel_l_per_100km', 'co2_g_per_km', 'battery_wh',
+                    'battery_wh_per_km', 'plug_wh_per_km', 'regen_wh', 'final_battery_soc')
 KPIS: Dict[str, tuple] = {
     'performance': ('time_0_100_s', 'distance_0_100_m', 'top_speed_m_per_s', 'top_speed_gear',
                     'max_grade'),
     'drive_cycle': ('duration_s', 'distance_m', 'rms_error_m_per_s', 'max_error_m_per_s',
-                    'violation_count', 'violation_duration_s') + ENERGY_KPIS,
+                    'violation_count', 'violation_duration_s') + ENERGY_KPIS
+    + CONSUMPTION_KPIS,
     'coastdown': ('f0_n', 'f1_n_s_per_m', 'c_n_s2_per_m2', 'rotating_inertia_kg_m2',
                   'true_f0_n', 'true_f1_n_s_per_m', 'true_c_n_s2_per_m2',
                   'true_rotating_inertia_kg_m2', 'f0_rel_error', 'c_rel_error',
                   'rotating_inertia_rel_error', 'f1_error_n_s_per_m', 'run_count',
                   'precision_passed'),
     'replay': ('duration_s', 'distance_m', 'max_speed_m_per_s', 'mean_speed_m_per_s')
-    + ENERGY_KPIS,
+    + ENERGY_KPIS + CONSUMPTION_KPIS,
 }
 #: The KPIs plotted against the factors, per task kind.
 HEADLINE_KPIS: Dict[str, tuple] = {
@@ -129,6 +137,33 @@ def _energies(energy: Mapping[str, float]) -> Dict[str, float]:
             if term in energy}
 
 
+def _consumption(config: VehicleConfig, energy: Mapping[str, float],
+                 distance_m: float) -> Dict[str, Any]:
+    """The consumption KPIs of a whole run from its energy terms: the fuel's mass is its
+    chemical energy over the heating value, the battery's energy is the SOC drop times the
+    capacity (both exact in the simulator's balance)."""
+    from vehicle_longdyn.analysis.consumption import consumption, J_PER_KWH, J_PER_WH
+    from vehicle_longdyn.physics.fuel import FUELS
+    out = dict.fromkeys(CONSUMPTION_KPIS)
+    if config.powertrain_type == 'electric':
+        drawn = energy.get('battery', 0.0)
+        row, = consumption([0.0, 1.0], [0.0, distance_m], battery_energy_j=[0.0, drawn],
+                           charger_efficiency=config.electrical.charger_efficiency)
+        out.update(battery_wh=row.battery_wh, battery_wh_per_km=row.battery_wh_per_km,
+                   plug_wh_per_km=row.plug_wh_per_km,
+                   regen_wh=energy.get('regen', 0.0) / J_PER_WH,
+                   final_battery_soc=config.battery.initial_soc
+                   - drawn / (config.battery.capacity_kwh * J_PER_KWH))
+    elif config.engine.fuel_model != 'none':
+        fuel = FUELS[config.engine.fuel_type]
+        fuel_g = energy.get('fuel', 0.0) / fuel.lhv_j_per_kg * 1000.0
+        row, = consumption([0.0, 1.0], [0.0, distance_m], fuel_g=[0.0, fuel_g],
+                           fuel_type=config.engine.fuel_type)
+        out.update(fuel_g=row.fuel_g, fuel_l_per_100km=row.l_per_100km,
+                   co2_g_per_km=row.co2_g_per_km)
+    return out
+
+
 # -- the tasks ------------------------------------------------------------------------------
 def performance_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Dict[str, Any]:
     from vehicle_longdyn.analysis.performance import performance_report
@@ -154,6 +189,7 @@ def drive_cycle_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> 
            'violation_count': rep.violation_count,
            'violation_duration_s': rep.violation_duration_s}
     out.update(_energies(res.energy))
+    out.update(_consumption(config, res.energy, res.distance_m))
     return out
 
 
@@ -239,6 +275,7 @@ def replay_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Dict[
            'max_speed_m_per_s': float(np.max(res.speed)),
            'mean_speed_m_per_s': distance / duration if duration > 0 else None}
     out.update(_energies(res.energy))
+    out.update(_consumption(config, res.energy, distance))
     return out
 
 
