@@ -35,7 +35,7 @@
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-flake8-quotes</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

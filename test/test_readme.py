@@ -40,7 +40,7 @@ NODE_SPECS = {'sim': ('vehicle_longdyn.nodes.settings', 'sim_parameter_specs'),
               'cruise': ('vehicle_longdyn.nodes.cruise', 'settings_specs')}
 ROS_PARAMETERS = {'use_sim_time'}     # declared by rclpy on every node
 SHELL_WORDS = {'make', 'source', 'cd', 'mkdir', 'git', 'colcon', 'rosdep', 'ros2', 'python',
-               'export', 'kill', 'ls', 'dask'}
+               'export', 'kill', 'ls', 'dask', 'echo', 'sudo'}
 
 
 def blocks(text=None):
