@@ -162,6 +162,22 @@ def test_external_scheduler_and_worker_on_localhost(study_file, serial, tmp_path
         assert res.returncode == 0, res.stderr
         assert 'rows from 1 worker processes' in res.stdout
         same_table(pq.read_table(os.path.join(out, 'results.parquet')), serial)
+        # the same cluster named by its scheduler file (what dask-jobqueue deployments share)
+        out = str(tmp_path / 'out_file')
+        res = subprocess.run([installed_executable('sweep'), study_file, '--output', out,
+                              '--scheduler', sched_file, '--quiet', '--no-plots'],
+                             capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stderr
+        same_table(pq.read_table(os.path.join(out, 'results.parquet')), serial)
+        # a scheduler file that names nobody listening is one line and exit 2
+        dead = tmp_path / 'dead.json'
+        dead.write_text(json.dumps({'type': 'Scheduler', 'address': 'tcp://127.0.0.1:9',
+                                    'id': 'Scheduler-gone', 'services': {}, 'workers': {}}))
+        res = subprocess.run([installed_executable('sweep'), study_file, '--output',
+                              str(tmp_path / 'out_dead'), '--scheduler', str(dead), '--quiet',
+                              '--no-plots'], capture_output=True, text=True, timeout=600)
+        assert res.returncode == 2 and str(dead) in res.stderr, res.stderr
+        assert res.stderr.strip().count('\n') == 0, res.stderr
     finally:
         for proc in reversed(procs):
             proc.send_signal(signal.SIGINT)
