@@ -16,6 +16,14 @@ UDDS and HWFET cycle resources:
 * the energies are printed side by side: positive tractive energy at the wheels, aero and
   rolling, and the source side where the package has it (fuel, battery).
 
+Braking of the Zoe: FASTSim regenerates first (up to the motor's power) and leaves the rest to
+the friction brakes; that is this package's ``motor.regen_blending: series`` (with all friction
+braking on the driven axle), so the comparison config uses it and the 5 % battery goal is
+judged on it.  The package's default, ``pedal`` (the brake pedal asks the motor for its share
+of the driven wheels' brake torque, the friction brakes take the rest, the vehicle's brake
+bias), recovers less: its battery energy is printed too (a second driver run), as what the
+default costs and by how much it misses FASTSim's figure, not as a goal.
+
 Positive tractive energy, both sides, is FASTSim's definition: per 1 s step of the cycle, the
 power the wheels must deliver to the vehicle body and the wheels' rotation, ``P = dE_kin/dt
 + P_aero + P_roll + P_grade`` (wheel inertia included), summed where positive.  This package
@@ -23,6 +31,7 @@ books its energies at 1 kHz; they are differenced on the same 1 s grid.  Tyre sl
 (which FASTSim does not model) are printed on their own line.
 
 Run: python benchmarks/bench_vs_fastsim.py [--repeat 7] [--vehicle fusion|zoe] [--cycle ...]
+[--energy-only] (one call per side, no timing: the energy comparison alone)
 Prints figures, asserts nothing about time.  Exit status 1 if a result did not move with the
 mass (a cache would be measured, not the model).
 """
@@ -378,7 +387,7 @@ def package_energies(config, result, params):
 
 
 # ---- timing --------------------------------------------------------------------------------
-def measure(name, cycle, repeat, params):
+def measure(name, cycle, repeat, params, energy_only=False):
     res_name = VEHICLES[name]['resource']
     vdict = fastsim_vehicle_dict(res_name)
     m0 = float(vdict['mass_kilograms'])
@@ -393,7 +402,7 @@ def measure(name, cycle, repeat, params):
     fs_prev = pk_prev = None
     moved = True
     sd = res = cfg = None
-    for k in range(repeat):
+    for k in range(1 if energy_only else repeat):
         mass = m0 * (1.0 + MASS_STEP * (k + 1))
         sd = fastsim_sim(vdict, cycle + '.csv', mass)
         t0 = time.perf_counter()
@@ -417,6 +426,14 @@ def measure(name, cycle, repeat, params):
         own = dict(flat, **fusion_speed_torque_map())
         pk_e['fuel_own_map'] = package_energies(package_config(own, cfg.vehicle.mass_kg), res,
                                                 params).get('fuel')
+    if 'battery_chemical' in fs_e:
+        # the package's default blending, with the vehicle's own brake bias (the Zoe's
+        # front-biased 0.65 default): the driver runs again, as braking changes the motion
+        pedal = dict(flat, **{'motor.regen_blending': 'pedal', 'brakes.front_bias': 0.65})
+        pcfg = package_config(pedal, cfg.vehicle.mass)
+        prun = vl.drive_cycle(pcfg, (t_cyc, v_cyc), params=params)
+        pk_e['battery_pedal'] = package_energies(pcfg, prun.drive, params).get(
+            'battery_chemical')
     return {
         'fs_s': statistics.median(fs_times), 'pk_s': statistics.median(pk_times),
         'fs': fs_e, 'pk': pk_e, 'moved': moved, 'report': res.report,
@@ -456,7 +473,13 @@ def print_energies(name, cycle, r):
     if 'battery_chemical' in fs and pk.get('battery_chemical'):
         d = pct(pk['battery_chemical'], fs['battery_chemical'])
         print(f'    battery energy agreement: {d:+.2f} % (goal within 5 %: '
-              f'{"met" if abs(d) <= 5.0 else "NOT met"})')
+              f'{"met" if abs(d) <= 5.0 else "NOT met"}; motor.regen_blending series, '
+              "FASTSim's regenerate-first braking)")
+    if pk.get('battery_pedal') is not None:
+        val = pk['battery_pedal']
+        print(f'    {"battery, pedal blending":<30}{fs["battery_chemical"] * J_TO_MJ:>9.4f}'
+              f'{val * J_TO_MJ:>10.4f}{pct(val, fs["battery_chemical"]):>+10.3f}'
+              '  (the package default: less regeneration)')
     if 'fuel' in fs and pk.get('fuel_own_map'):
         print("    fuel: FASTSim's engine efficiency is a function of power alone (the same at "
               'every speed for one power), its engine keeps burning fuel for the accessories '
@@ -474,20 +497,29 @@ def main(argv=None):
     ap.add_argument('--repeat', type=int, default=7, help='timed calls per side (>= 7)')
     ap.add_argument('--vehicle', choices=sorted(VEHICLES), action='append')
     ap.add_argument('--cycle', choices=CYCLES, action='append')
+    ap.add_argument('--energy-only', action='store_true',
+                    help='one call per side and no timing table: the energies alone')
     args = ap.parse_args(argv)
     if args.repeat < 7:
         ap.error(f'--repeat = {args.repeat} is invalid: allowed >= 7')
     warnings.filterwarnings('ignore', category=DeprecationWarning)
     params = DriverParams()
-    print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle (driver 10 Hz, '
-          f'physics {params.physics_rate_hz:g} Hz), median of {args.repeat}, alternating')
-    print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package s":>11}{"ratio":>9}')
+    if args.energy_only:
+        print(f'FASTSim {fastsim.__version__} vs vehicle_longdyn.drive_cycle (driver 10 Hz, '
+              f'physics {params.physics_rate_hz:g} Hz): energies only, no timing')
+    else:
+        print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle (driver '
+              f'10 Hz, physics {params.physics_rate_hz:g} Hz), median of {args.repeat}, '
+              'alternating')
+        print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package s":>11}{"ratio":>9}')
     results = {}
     ok = True
     for name in args.vehicle or sorted(VEHICLES):
         for cycle in args.cycle or CYCLES:
-            r = measure(name, cycle, args.repeat, params)
+            r = measure(name, cycle, args.repeat, params, args.energy_only)
             results[(name, cycle)] = r
+            if args.energy_only:
+                continue
             ok = ok and r['moved']
             flag = '' if r['moved'] else '  RESULT DID NOT MOVE'
             print(f'{name:<8}{cycle:<7}{r["fs_s"] * 1e3:>11.2f}{r["pk_s"]:>11.3f}'
