@@ -105,6 +105,32 @@ def test_bag_output_refuses_to_overwrite(tmp_path, capsys, short_cycle):
     assert main(args + ['--overwrite']) == 0
 
 
+def test_result_output_carries_the_energy_channels(tmp_path, capsys, short_cycle):
+    from vehicle_longdyn.io.csvio import read_result_csv
+    out, res_path, rep_path = (tmp_path / 'pedals.csv', tmp_path / 'run.csv',
+                               tmp_path / 'rep.json')
+    assert main(['--cycle', short_cycle, '--params', 'sedan', '--output', str(out),
+                 '--result', str(res_path), '--json', str(rep_path)]) == 0
+    assert f'Result: {res_path} at 100 Hz' in capsys.readouterr().out
+    run = read_result_csv(str(res_path))
+    assert np.allclose(np.diff(run.time), 0.01)               # sedan.yaml rate_hz 100
+    # what replay of the written pedal cycle gives, bit for bit
+    again = simulate(load_config(resolve_config_path('sedan')), read_pedal_csv(str(out)),
+                     output_rate_hz=100.0)
+    assert np.array_equal(run.speed, again.speed) and np.array_equal(run.fuel_g, again.fuel_g)
+    # the cumulative fuel is the integral of the fuel rate (trapezoids at 100 Hz) and the
+    # reported cycle figure
+    integral = float(np.sum(0.5 * (run.fuel_rate_g_per_s[1:] + run.fuel_rate_g_per_s[:-1])
+                            * np.diff(run.time)))
+    assert run.fuel_g[-1] == pytest.approx(integral, rel=0.01)
+    cycle_row = json.loads(rep_path.read_text())['consumption'][0]
+    assert cycle_row['fuel_g'] == pytest.approx(run.fuel_g[-1], rel=1e-12)
+    assert np.all(run.battery_soc == 0.0) and np.all(run.battery_power_w == 0.0)
+    assert main(['--cycle', short_cycle, '--params', 'sedan', '--output', str(out),
+                 '--result', str(out), '--overwrite']) == 2
+    assert '--result' in one_line_error(capsys)
+
+
 @pytest.mark.parametrize('name', CYCLES)
 def test_shipped_pedal_bag_replays_within_the_goal(name):
     path = os.path.join(PEDAL_DIR, f'{name}_sedan')

@@ -4,13 +4,16 @@
 
     cycle --cycle wltc_class3b|nedc|udds|hwfet|us06|FILE.csv --params CONFIG
           --output OUT(.csv|bag dir) [--control-rate HZ] [--physics-rate HZ]
-          [--namespace NS] [--overwrite] [--json FILE]
+          [--namespace NS] [--overwrite] [--json FILE] [--result OUT(.csv|bag dir)]
 
 The driver (:mod:`vehicle_longdyn.driver`) runs closed loop on the simulator and records the
 throttle, brake and gear it chose at the control rate (10 Hz by default), so ``replay`` or
 ``play`` of the written pedal cycle reproduces the run.  A path ending in ``.csv`` is a CSV file
 (``time_s,throttle,brake,gear,road_grade``), anything else a rosbag2 (MCAP) bag with the four
 input topics; an existing output (CSV, bag or JSON) is only replaced with ``--overwrite``.
+``--result`` also writes what the vehicle did (the outputs ``replay`` of the pedal cycle
+writes, at the config's ``rate_hz``: the result channels and the energy channels fuel rate,
+fuel, battery power and SOC).
 
 Prints how well the trace was followed: RMS and maximum speed error and the WLTP-style trace
 violations (target +-2 km/h, +-1 s), each with where and why (full throttle = the vehicle
@@ -55,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--overwrite', action='store_true',
                    help='replace existing outputs (--output, --json)')
     p.add_argument('--json', metavar='FILE', help='also write the report as JSON')
+    p.add_argument('--result', metavar='OUT',
+                   help="also write the driven run's outputs with the energy channels, at the "
+                        "config's rate_hz: FILE.csv or a bag directory")
     return p
 
 
@@ -62,6 +68,10 @@ def _check_output(args) -> None:
     check_output(args.output, args.overwrite)
     if args.json:
         check_new_file('--json', args.json, args.overwrite)
+    if args.result:
+        if os.path.abspath(args.result) == os.path.abspath(args.output):
+            raise UsageError(f'--result {args.result} is the --output; choose another path')
+        check_output(args.result, args.overwrite)
 
 
 def report_dict(name: str, config_path: str, result) -> dict:
@@ -144,7 +154,16 @@ def run(args) -> str:
     result = drive_cycle(config, time_s, speed, params=params)
     name = os.path.splitext(os.path.basename(speed_cycle_path(args.cycle)))[0]
     rep = report_dict(name, os.path.basename(config_path), result)
-    consumption = cycle_consumption(config, result.pedals, name, physics_rate, args.control_rate)
+    output_rate = args.control_rate
+    if args.result:
+        from vehicle_longdyn.io.config import load_settings
+        from vehicle_longdyn.io.node_settings import SIM_SETTINGS
+        output_rate = load_settings(SIM_SETTINGS, config_path).rate_hz
+        ratio = physics_rate / output_rate
+        if output_rate > physics_rate or abs(ratio - round(ratio)) > 1e-9:
+            raise UsageError(f"--result: the config's rate_hz {output_rate:g} is not a whole "
+                             f'divisor of the physics rate ({physics_rate:g} Hz)')
+    consumption, run = cycle_consumption(config, result.pedals, name, physics_rate, output_rate)
     rep['consumption'] = [row.as_dict() for row in consumption]
     if is_bag_path(args.output):
         meta = dict(rep, tool='cycle', physics_rate_hz=physics_rate)
@@ -153,23 +172,33 @@ def run(args) -> str:
                         metadata_topic='/cycle/metadata')
     else:
         write_pedal_csv(args.output, result.pedals)
+    if args.result:
+        from vehicle_longdyn.io.bags import write_result
+        write_result(args.result, run, namespace=args.namespace, overwrite=args.overwrite,
+                     metadata={'tool': 'cycle', 'cycle': name, 'params': config_path,
+                               'physics_rate_hz': physics_rate, 'output_rate_hz': output_rate})
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as stream:
             json.dump(rep, stream, indent=2)
             stream.write('\n')
     from vehicle_longdyn.analysis.consumption import consumption_text
-    return (summary(rep, args.output, output_size_note(args.output, args.control_rate))
-            + consumption_text(config, consumption))
+    text = summary(rep, args.output, output_size_note(args.output, args.control_rate))
+    if args.result:
+        from vehicle_longdyn.cli.common import output_size_bytes, size_text
+        text += (f'\nResult: {args.result} at {output_rate:g} Hz '
+                 f'({size_text(output_size_bytes(args.result))}).')
+    return text + consumption_text(config, consumption)
 
 
 def cycle_consumption(config, pedals, cycle_name: str, physics_rate_hz: float,
                       output_rate_hz: float):
-    """Whole-cycle and per-phase consumption of a pedal cycle (a replay at the pedal rate)."""
+    """Whole-cycle and per-phase consumption of a pedal cycle, and the run (a replay of the
+    pedal cycle at ``output_rate_hz``)."""
     from vehicle_longdyn.analysis.consumption import phases_of, result_consumption
     from vehicle_longdyn.physics.model import simulate
     run = simulate(config, pedals, physics_rate_hz=physics_rate_hz,
                    output_rate_hz=output_rate_hz)
-    return result_consumption(config, run, phases_of(cycle_name, float(run.time[-1])))
+    return result_consumption(config, run, phases_of(cycle_name, float(run.time[-1]))), run
 
 
 def main(argv: Optional[List[str]] = None) -> int:
