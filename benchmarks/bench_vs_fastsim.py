@@ -430,7 +430,7 @@ def measure(name, cycle, repeat, params, energy_only=False):
         # the package's default blending, with the vehicle's own brake bias (the Zoe's
         # front-biased 0.65 default): the driver runs again, as braking changes the motion
         pedal = dict(flat, **{'motor.regen_blending': 'pedal', 'brakes.front_bias': 0.65})
-        pcfg = package_config(pedal, cfg.vehicle.mass)
+        pcfg = package_config(pedal, cfg.vehicle.mass_kg)
         prun = vl.drive_cycle(pcfg, (t_cyc, v_cyc), params=params)
         pk_e['battery_pedal'] = package_energies(pcfg, prun.drive, params).get(
             'battery_chemical')
