@@ -31,7 +31,7 @@ BAND_M_PER_S = 0.2
 STEP_AT_S = 1.0              # cmd_speed 0 before, 20 after
 GRADE_AT_S = 21.0            # road_grade 0 -> 0.05
 END_S = 36.0
-REAL_TIME_FACTOR = 2.0
+REAL_TIME_FACTOR = 1.0     # the cruise node answers within its control period under load
 COMMAND_PERIOD_S = 0.1
 # What a controller is tuned against (issue 11): actuator lag on in the sim.
 ACTUATORS = {'engine.torque_dead_time': 0.05, 'engine.torque_time_constant': 0.2,
