@@ -68,7 +68,7 @@ def endpoints(node, topic):
 def test_two_vehicles_do_not_cross(ros, launch_exe):
     specs = multi_vehicle_processes(
         VEHICLES, clock_owner='leader', real_time_factor=1.0,
-        cruise_parameters={'sim_timeout_s': START_TIMEOUT_S})
+        cruise_parameters={'sim_timeout_s': 2 * START_TIMEOUT_S})
     procs = {spec.full_name: launch_exe(spec.executable, ros_args=spec.ros_args())
              for spec in specs}
     clock = ros.record(ClockMsg, '/clock', 10)
@@ -80,9 +80,12 @@ def test_two_vehicles_do_not_cross(ros, launch_exe):
 
     def output():
         return '\n'.join(f'--- {name}\n{p.output()}' for name, p in procs.items())
-    for ready in (lambda: clock.messages, lambda: all(r.messages for r in throttle.values())):
+    # two sims may compile the kernel at once (a first start after a build): twice the time
+    for ready, timeout_s in ((lambda: clock.messages, 2 * START_TIMEOUT_S),
+                             (lambda: all(r.messages for r in throttle.values()),
+                              START_TIMEOUT_S)):
         assert ros.spin_until(lambda: ready() or not all(p.running() for p in procs.values()),
-                              START_TIMEOUT_S), output()
+                              timeout_s), output()
     t0 = clock.last.clock.sec
     last = [None]
 
