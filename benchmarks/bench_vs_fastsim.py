@@ -8,11 +8,15 @@ UDDS and HWFET cycle resources:
   config of this package with FASTSim's constants (air density 1.1728 kg/m^3, g = 9.80 m/s^2).
   What FASTSim does not have (an engine torque curve and a gearbox, a motor envelope) comes
   from the vehicle's published data, given in :data:`VEHICLES`;
-* FASTSim's ``SimDrive.walk()`` (construction excluded) and this package's
-  ``vehicle_longdyn.drive_cycle`` (the public API: the driver model closed loop on the
-  simulator, then the result at the output rate; compiled path) are timed alternately,
-  A B A B, median of ``--repeat`` (>= 7) each; the mass is perturbed by a few ppm on every
-  call and each result is checked to move, so nothing can be cached between calls;
+* FASTSim's ``SimDrive.walk()`` (construction excluded), this package's
+  ``vehicle_longdyn.drive_cycle(config, cycle)`` as a user calls it (the public API, compiled
+  path: the driver model closed loop on the simulator, the result rows at the output rate;
+  no physics rate given, so steps of up to 10 ms refined to 1 kHz at events) and the same at
+  the fixed 1 kHz reference are timed alternately, A B C A B C, median of ``--repeat``
+  (>= 7) each; the mass is perturbed by a few ppm on every call and each result is checked to
+  move, so nothing can be cached between calls; the accuracy criteria of issue 13 (trace RMS,
+  positive tractive energy, shift times, peak slip) of the timed run against the fixed
+  1 kHz run are printed next to the times;
 * the energies are printed side by side: positive tractive energy at the wheels, aero and
   rolling, and the source side where the package has it (fuel, battery).
 
@@ -37,6 +41,7 @@ mass (a cache would be measured, not the model).
 """
 
 import argparse
+import os
 import pathlib
 import statistics
 import sys
@@ -397,12 +402,15 @@ def measure(name, cycle, repeat, params, energy_only=False):
     v_cyc = np.asarray(fs_cycle['speed_meters_per_second'], dtype=float)
     # warm both (FASTSim's first call and this package's compiled-kernel load)
     fastsim_sim(vdict, cycle + '.csv', m0).walk()
+    vl.drive_cycle(package_config(flat, m0), (t_cyc[:30], v_cyc[:30]))
     vl.drive_cycle(package_config(flat, m0), (t_cyc[:30], v_cyc[:30]), params=params)
-    fs_times, pk_times = [], []
-    fs_prev = pk_prev = None
+    fs_times, pk_times, fixed_times = [], [], []
+    prev = None
     moved = True
-    sd = res = cfg = None
+    sd = res = cfg = run = fixed = None
     for k in range(1 if energy_only else repeat):
+        # A B C A B C: FASTSim, drive_cycle as a user calls it (no physics rate: refined
+        # steps), drive_cycle at the fixed 1 kHz reference; a new mass every call
         mass = m0 * (1.0 + MASS_STEP * (k + 1))
         sd = fastsim_sim(vdict, cycle + '.csv', mass)
         t0 = time.perf_counter()
@@ -410,14 +418,17 @@ def measure(name, cycle, repeat, params, energy_only=False):
         fs_times.append(time.perf_counter() - t0)
         cfg = package_config(flat, mass)
         t0 = time.perf_counter()
-        run = vl.drive_cycle(cfg, (t_cyc, v_cyc), params=params)
+        run = vl.drive_cycle(cfg, (t_cyc, v_cyc))
         pk_times.append(time.perf_counter() - t0)
-        res = run.drive
-        fs_val = sd.to_dict()['veh']['state']['energy_tractive_joules']
-        pk_val = float(np.sum(run.pedals.throttle)) + run.result.energy['source']
-        if k > 0 and (fs_val == fs_prev or pk_val == pk_prev):
+        t0 = time.perf_counter()
+        fixed = vl.drive_cycle(cfg, (t_cyc, v_cyc), params=params)
+        fixed_times.append(time.perf_counter() - t0)
+        res = fixed.drive
+        vals = (sd.to_dict()['veh']['state']['energy_tractive_joules'],
+                run.result.energy['source'], fixed.result.energy['source'])
+        if prev is not None and any(a == b for a, b in zip(vals, prev)):
             moved = False
-        fs_prev, pk_prev = fs_val, pk_val
+        prev = vals
     fs_e = fastsim_energies(sd)
     pk_e = package_energies(cfg, res, params)
     if 'fuel' in fs_e:
@@ -436,8 +447,32 @@ def measure(name, cycle, repeat, params, energy_only=False):
             'battery_chemical')
     return {
         'fs_s': statistics.median(fs_times), 'pk_s': statistics.median(pk_times),
+        'fixed_s': statistics.median(fixed_times), 'criteria': accuracy(run, fixed),
         'fs': fs_e, 'pk': pk_e, 'moved': moved, 'report': res.report,
         'fs_cycle_m': float(np.sum(np.diff(t_cyc) * 0.5 * (v_cyc[1:] + v_cyc[:-1]))),
+    }
+
+
+def _positive_tractive_j(result):
+    p = np.maximum(result['tractive_force_n'] * result['speed_m_per_s'], 0.0)
+    return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(result['time_s'])))
+
+
+def _shift_times(result):
+    return result['time_s'][np.flatnonzero(np.diff(result['gear']) != 0) + 1]
+
+
+def accuracy(run, fixed):
+    """The issue's accuracy criteria of the timed run against the fixed 1 kHz run."""
+    a, b = _shift_times(fixed.result), _shift_times(run.result)
+    shift = float(np.max(np.abs(a - b))) if a.size == b.size and a.size else float('inf')
+    return {
+        'rms_kmh': abs(run.trace.rms_error_m_per_s - fixed.trace.rms_error_m_per_s) * 3.6,
+        'tractive_pct': abs(pct(_positive_tractive_j(run.result),
+                                _positive_tractive_j(fixed.result))),
+        'shift_s': shift, 'shifts': int(a.size),
+        'slip': (float(np.max(np.abs(run.result['slip']))),
+                 float(np.max(np.abs(fixed.result['slip'])))),
     }
 
 
@@ -508,10 +543,12 @@ def main(argv=None):
         print(f'FASTSim {fastsim.__version__} vs vehicle_longdyn.drive_cycle (driver 10 Hz, '
               f'physics {params.physics_rate_hz:g} Hz): energies only, no timing')
     else:
-        print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle (driver '
-              f'10 Hz, physics {params.physics_rate_hz:g} Hz), median of {args.repeat}, '
-              'alternating')
-        print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package s":>11}{"ratio":>9}')
+        print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle(config, '
+              f'cycle) (driver 10 Hz; no physics rate: steps up to 10 ms refined to 1 kHz at '
+              f'events) and at a fixed {params.physics_rate_hz:g} Hz; median of {args.repeat}, '
+              f'alternating; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
+        print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package ms":>11}{"ratio":>8}'
+              f'{"fixed 1 kHz ms":>15}{"ratio":>8}   accuracy of the timed run vs fixed 1 kHz')
     results = {}
     ok = True
     for name in args.vehicle or sorted(VEHICLES):
@@ -522,8 +559,16 @@ def main(argv=None):
                 continue
             ok = ok and r['moved']
             flag = '' if r['moved'] else '  RESULT DID NOT MOVE'
-            print(f'{name:<8}{cycle:<7}{r["fs_s"] * 1e3:>11.2f}{r["pk_s"]:>11.3f}'
-                  f'{r["pk_s"] / r["fs_s"]:>8.0f}x{flag}')
+            c = r['criteria']
+            met = (c['rms_kmh'] <= 0.01 and c['tractive_pct'] <= 0.1
+                   and c['shift_s'] <= 0.010 + 1e-9)
+            print(f'{name:<8}{cycle:<7}{r["fs_s"] * 1e3:>11.2f}{r["pk_s"] * 1e3:>11.1f}'
+                  f'{r["pk_s"] / r["fs_s"]:>7.1f}x{r["fixed_s"] * 1e3:>15.1f}'
+                  f'{r["fixed_s"] / r["fs_s"]:>7.0f}x   RMS {c["rms_kmh"]:.4f} km/h (<= 0.01), '
+                  f'E+ {c["tractive_pct"]:.4f} % (<= 0.1), {c["shifts"]} shifts within '
+                  f'{c["shift_s"] * 1e3:.0f} ms (<= 10), max |slip| {c["slip"][0]:.4f} vs '
+                  f'{c["slip"][1]:.4f}: {"met" if met else "NOT met"}{flag}')
+    print('  (goal: ratio <= 1.0; milestone 1: <= 10x)')
     for (name, cycle), r in results.items():
         print_energies(name, cycle, r)
     if not ok:

@@ -91,10 +91,14 @@ def target_envelope(target_time_s, target_speed_m_per_s, time_s, *,
     hi = np.maximum(va, vb)
     i0 = np.searchsorted(tt, a, side='right')    # first knot strictly after a
     i1 = np.searchsorted(tt, b, side='left')     # first knot at or after b
-    for k in np.flatnonzero(i1 > i0):
-        inner = vt[i0[k]:i1[k]]
-        lo[k] = min(lo[k], inner.min())
-        hi[k] = max(hi[k], inner.max())
+    inside = np.flatnonzero(i1 > i0)
+    if inside.size:
+        # min/max of the knots vt[i0:i1] of every window at once: reduceat over the
+        # interleaved (start, stop) pairs (a sentinel knot makes stop == len(vt) valid)
+        pad = np.append(vt, 0.0)
+        edges = np.ravel(np.column_stack((i0[inside], i1[inside])))
+        lo[inside] = np.minimum(lo[inside], np.minimum.reduceat(pad, edges)[::2])
+        hi[inside] = np.maximum(hi[inside], np.maximum.reduceat(pad, edges)[::2])
     return lo, hi
 
 
