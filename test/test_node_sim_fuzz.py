@@ -208,9 +208,13 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
                 'a throttle step did not reach the tractive force through the flood'
             latencies.append((changed - sent_ns) / 1e6)
             ros.spin_for(0.3)
+        # Keep taking the outputs until the flood ends: every tick of it is checked.
+        deadline = time.monotonic() + duration_s + 60.0
+        while flooder.poll() is None and time.monotonic() < deadline:
+            ros.spin_once(0.01)
         last = len(odom)
-        out, _ = flooder.communicate(timeout=duration_s + 60.0)
         rss_end = rss_bytes(sim.proc.pid)
+        out, _ = flooder.communicate(timeout=60.0)
     finally:
         if flooder.poll() is None:
             flooder.kill()
