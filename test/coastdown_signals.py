@@ -100,8 +100,8 @@ def sim_reset(ros):
     from std_srvs.srv import Trigger
     client = ros.node.create_client(Trigger, f'{NS}/sim/reset')
 
-    def reset():
-        assert ros.call(client, Trigger.Request()).success
+    def reset():     # the first call waits for the sim to start (its kernel may compile)
+        assert ros.call(client, Trigger.Request(), timeout_s=START_TIMEOUT_S).success
     return reset
 
 
