@@ -15,7 +15,7 @@ from vehicle_longdyn.analysis import (adhesion_grade, balance_point, balance_poi
                                       kinematic_speed_m_per_s, max_grade, optimal_shift_points,
                                       performance_report, power_split, resistance_n,
                                       tractive_force_n, wot_run)
-from vehicle_longdyn.analysis.performance import _Curves
+from vehicle_longdyn.analysis.wot_forces import WotCurves
 from vehicle_longdyn.io.config import config_from_flat, load_config
 from vehicle_longdyn.physics.kernel import LIMITER_START
 from vehicle_longdyn.physics.model import road_load_n, Simulator, tyre_force_n, wot_torque_nm
@@ -72,7 +72,7 @@ def test_tractive_force_is_the_models_wot_torque_through_the_driveline(name):
         expected = config.gear_efficiency(gear) * n * wot_torque_nm(config, w) / r   # (3.196)
         assert np.allclose(tractive_force_n(config, gear, v), expected, rtol=1e-14, atol=0)
         # the integration table reproduces it to far better than 1e-4
-        curves = _Curves(config)
+        curves = WotCurves(config)
         fast = np.array([curves.force(gear, x) for x in v])
         assert np.max(np.abs(fast - expected) / expected) < 1e-5
 
@@ -81,7 +81,7 @@ def test_road_load_coefficients_match_the_model_with_wind_and_grade():
     config = replace(cfg('sedan.yaml'), 'environment', wind_speed_m_per_s=8.0,
                      wind_direction_deg=150.0)
     for grade in (0.0, 0.08, -0.05):
-        curves = _Curves(config, grade)
+        curves = WotCurves(config, grade)
         for v in (0.0, 1.0, 17.0, 45.0):
             assert abs(curves.road_load(v) - road_load_n(config, v, grade)) < 1e-9
             assert resistance_n(config, v, grade) == road_load_n(config, v, grade)
@@ -240,7 +240,7 @@ def test_optimal_shifts_minimise_the_time_without_shift_losses():
                  if math.isfinite(v) else v for g, v in enumerate(best)]
         assert wot_run(config, shift_speeds_m_per_s=other).time_to_target_s > t_best
     # at a crossing the two gears accelerate alike (m_eq by hand, 3.130-3.132)
-    curves = _Curves(config)
+    curves = WotCurves(config)
     r = config.vehicle.wheel_radius_m
 
     def m_eq(g):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Any, Dict, Iterator, Tuple
+from typing import Any, Callable, Dict, Iterator, Mapping, Optional, Tuple
 
 import yaml
 
@@ -32,16 +32,23 @@ from vehicle_longdyn.io.parameter_set import ConfigError, ParameterSet
 from vehicle_longdyn.io.schema import SchemaError, upgrade
 from vehicle_longdyn.io.suggest import did_you_mean
 from vehicle_longdyn.physics import sources
-from vehicle_longdyn.physics.params import _check_scalar, ParameterError, VehicleConfig
+from vehicle_longdyn.physics.parameter_group import check_scalar, ParameterError
+from vehicle_longdyn.physics.params import VehicleConfig
 
 
-def flatten(tree: Dict[str, Any], prefix: str = '') -> Dict[str, Any]:
-    """Nested mapping -> ``{'vehicle.mass': 1400.0, ...}``."""
+def flatten(tree: Mapping[str, Any], prefix: str = '',
+            leaf: Optional[Callable[[str], bool]] = None) -> Dict[str, Any]:
+    """Nested mapping -> ``{'vehicle.mass': 1400.0, ...}``.
+
+    The one walk from nested names to dotted ones. A mapping is a level of nesting, unless
+    ``leaf(name)`` says the name is a value of its own (a sweep's ``vehicle.mass: {normal:
+    ...}`` distribution); a list is always a value.
+    """
     flat = {}
     for key, value in tree.items():
         name = f'{prefix}.{key}' if prefix else str(key)
-        if isinstance(value, dict):
-            flat.update(flatten(value, name))
+        if isinstance(value, Mapping) and not (leaf is not None and leaf(name)):
+            flat.update(flatten(value, name, leaf))
         else:
             flat[name] = value
     return flat
@@ -118,7 +125,7 @@ def check_parameter(name: str, value: Any) -> Any:
     value = _coerce(name, value, default)
     try:
         for item in (value if isinstance(value, tuple) else (value,)):
-            _check_scalar(name, item, meta)
+            check_scalar(name, item, meta)
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
     return value
@@ -185,19 +192,24 @@ def read_params_file(path: str) -> Dict[str, Any]:
     return flat
 
 
+def read_yaml(path: str, error: type = ConfigError) -> Any:
+    """The document of a YAML file; ``error`` (one line: path and line) if it is not YAML."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            return yaml.safe_load(stream)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        raise error(f'{path}: not valid YAML{where}') from None
+
+
 def read_params_sections(path: str) -> Dict[str, Dict[str, Any]]:
     """Read a ROS 2 params YAML: node name (``/**``, ``/ns/sim``, ...) -> dotted names."""
     if not os.path.isfile(path):
         raise ConfigError(f'{path}: no such params file (the shipped ones are '
                           f'{os.path.join(package_config_dir(), "NAME.yaml")}, NAME one of '
                           f'{", ".join(shipped_configs())})')
-    try:
-        with open(path, encoding='utf-8') as stream:
-            doc = yaml.safe_load(stream)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise ConfigError(f'{path}: not valid YAML{where}') from None
+    doc = read_yaml(path)
     if not isinstance(doc, dict) or not doc:
         raise ConfigError(f'{path}: expected a ROS 2 params file (/**: ros__parameters: ...)')
     sections: Dict[str, Dict[str, Any]] = {}

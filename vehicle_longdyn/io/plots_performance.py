@@ -20,7 +20,7 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-from vehicle_longdyn.analysis import performance as perf
+from vehicle_longdyn import analysis as perf
 from vehicle_longdyn.interfaces import M_PER_S_TO_KM_PER_H, RAD_PER_S_TO_RPM
 from vehicle_longdyn.physics.kernel import LIMITER_START
 from vehicle_longdyn.physics.model import max_source_speed_rad_per_s

@@ -1,7 +1,7 @@
 """Road load: rolling resistance, aerodynamic drag and grade (Mashadi & Crolla 3.24-3.37).
 
 One function, :func:`road_load_terms`, is the road load of the whole package: the kernel's
-step, the analyses (``analysis/performance.py``), the driver model and the synthetic
+step, the analyses (``analysis/wot_forces.py``), the driver model and the synthetic
 coast-down generator all call it (the last through :func:`coefficient_road_load_n`)::
 
     F_RR = (A + B |v|) cos(theta) sgn(v)      A = f0 m g, B = f1 m g   (3.24-3.27, 3.36)
