@@ -47,11 +47,10 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
-import yaml
 
 from vehicle_longdyn.io.config import (check_parameter, config_from_flat, ConfigError,
                                        flatten, parameter_specs, read_params_file,
-                                       resolve_config_path)
+                                       read_yaml, resolve_config_path)
 from vehicle_longdyn.io.schema import SchemaError, upgrade
 from vehicle_longdyn.io.node_settings import SIM_SETTINGS
 from vehicle_longdyn.sweeps.tasks import is_kpi, TASK_OPTIONS
@@ -307,16 +306,8 @@ def _samples(where: str, value: Any) -> Tuple[List[str], List[Dict[str, Any]]]:
     if method not in ('lhs', 'random'):
         _fail(where, f'samples.method = {method!r} is invalid: allowed lhs | random')
     ranges = _mapping(where, spec['ranges'], 'samples.ranges')
-    flat_ranges: Dict[str, Any] = {}
-
-    def walk(name: str, val: Any) -> None:  # groups nest; at a parameter, {normal: ..} is a leaf
-        if isinstance(val, Mapping) and name not in _defaults():
-            for k, v in val.items():
-                walk(f'{name}.{k}', v)
-        else:
-            flat_ranges[name] = val
-    for key, val in ranges.items():
-        walk(str(key), val)
+    # groups nest; at a parameter, {normal: ...} is a value (the distribution)
+    flat_ranges = flatten(ranges, leaf=lambda name: name in _defaults())
     if not flat_ranges:
         _fail(where, 'samples.ranges is empty: name at least one parameter')
     dists = {name: _distribution(where, name, val)
@@ -469,13 +460,7 @@ def load_study(source: Any) -> Study:
         root = os.path.dirname(os.path.abspath(where))
         if not os.path.isfile(where):
             raise StudyError(f'{where}: no such study file')
-        try:
-            with open(where, encoding='utf-8') as stream:
-                doc = yaml.safe_load(stream)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, 'problem_mark', None)
-            at = f' at line {mark.line + 1}' if mark is not None else ''
-            raise StudyError(f'{where}: not valid YAML{at}') from None
+        doc = read_yaml(where, StudyError)
         if not isinstance(doc, dict):
             raise StudyError(f'{where}: expected a mapping with base, factors or samples, '
                              'and tasks')
