@@ -35,7 +35,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 from std_msgs.msg import Float64, Int8
 
-from vehicle_longdyn.analysis.performance import balance_points
+from vehicle_longdyn.analysis.grades import balance_points
 from vehicle_longdyn.driver.command import CommandLimits, SpeedCommand
 from vehicle_longdyn.driver.controller import Driver
 from vehicle_longdyn.interfaces import NS_PER_S
