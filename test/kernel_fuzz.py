@@ -373,8 +373,8 @@ def check_run(c, cycle, rate_hz):
 
 def describe(raw):
     """A one-line summary of a config dict for a failure report."""
-    keys = ('vehicle.mass', 'tyre.model', 'tyre.mf_c', 'road.friction_scale', 'motor.max_power',
-            'physics_rate_hz', 'initial.speed')
+    keys = ('vehicle.mass_kg', 'tyre.model', 'tyre.mf_c', 'road.friction_scale',
+            'motor.max_power_w', 'physics_rate_hz', 'initial.speed_m_per_s')
     out = [f"type={raw['powertrain_type']}"]
     for k in keys:
         g, _, f = k.partition('.')

@@ -94,3 +94,11 @@ def test_an_axle_never_carries_more_than_the_weight():
         assert s.front_normal_load + s.rear_normal_load == pytest.approx(weight, rel=1e-12)
         assert math.isfinite(s.speed) and math.isfinite(s.tractive_force)
     assert s.speed > 0.0 and s.front_normal_load == 0.0     # the front axle lifted
+
+
+@settings(max_examples=5, derandomize=True, **KF.FUZZ_SETTINGS)
+@given(KF.configs())
+def test_a_failure_report_describes_any_drawn_config(raw):
+    """The soak's one-line summary of a failing config names fields that exist."""
+    line = KF.describe(raw)
+    assert '\n' not in line and line.startswith('type=') and 'vehicle.mass_kg=' in line

@@ -250,8 +250,14 @@ def _set_holding(s, fx, fz_f, fz_r):
 
 
 @jit
-def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt):
-    """Tyre force linearised about the step start: F0, dF/dw, dF/dv, relaxed slip weights."""
+def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel):
+    """Tyre force linearised about the step start: F0, dF/dw, dF/dv, relaxed slip weights.
+
+    ``j_wheel`` is the inertia of the wheel group the axle belongs to: near and past the
+    peak, where the tangent falls below the chord to zero slip, the chord ``F0 / S`` is used
+    instead when the tangent's explicit force would turn that wheel round within the step
+    (``dt r^2 (F0 / S) / (den J) > 1``: a light wheel on a stiff tyre).
+    """
     r = p[VH.RADIUS]
     rw = r * w
     den = max(abs(rw), abs(v), V_EPS)
@@ -265,6 +271,7 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt):
         ds = 0.0
     sigma = p[TC.RELAXATION_LENGTH]
     vel = max(abs(v), abs(rw))
+    k = 0.0
     if sigma > 0.0:
         # low-speed treatment: the relaxation length shrinks with the square of the speed below
         # V_RELAX, so the transient slip tends to the steady one at rest instead of building a
@@ -272,12 +279,17 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt):
         if vel < V_RELAX:
             sigma = max(sigma * (vel / V_RELAX) ** 2, min(sigma, SIGMA_MIN))
         k = dt * max(vel, V_EPS) / sigma
+    if sigma > 0.0 and k < 1e300:
         cw = k / (1.0 + k)
         st = (s[idx_st] + k * s_kin) / (1.0 + k)
     else:
+        # no relaxation, or a length so short (5e-324 m) that it relaxes within any step
         cw = 1.0
         st = s_kin
     f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
+    if f0 * st > 0.0 and dfds < f0 / st and \
+            dt * (f0 / st) * cw * ds * r * r > den * j_wheel:
+        dfds = f0 / st
     dfds = max(dfds, 0.0)        # slopes past the peak stay explicit
     kw = dfds * cw * ds * r / den
     kv = -dfds * cw * ds / den
@@ -410,10 +422,12 @@ def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr
     j0 = max(ja + jpt, J_MIN)
     j1 = max(jo, J_MIN)
     drag_d, drag_k = engaged_drag(p, tab, s, n)
+    j_front = j1 if d > 0.5 and d < 1.5 else j0
+    j_rear = j0 if d > 0.5 else j1
     f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(p, s, ST.STF, s[ST.WF], v, fz_f,
-                                                   p[VH.TYRES_FRONT], dt)
+                                                   p[VH.TYRES_FRONT], dt, j_front)
     f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(p, s, ST.STR, s[ST.WR], v, fz_r,
-                                                    p[VH.TYRES_REAR], dt)
+                                                    p[VH.TYRES_REAR], dt, j_rear)
     peak_f = TY.axle_peak(p, fz_f, p[VH.TYRES_FRONT])
     peak_r = TY.axle_peak(p, fz_r, p[VH.TYRES_REAR])
     for _ in range(3):
