@@ -107,8 +107,9 @@ def test_watch_only_in_process_on_the_wall_clock(ros, tmp_path):
         assert ros.spin_until(lambda: speed_pub.get_subscription_count() > 0
                               and gear_pub.get_subscription_count() > 0, 30.0)
         published = []
-        # 22 m/s in 3rd, neutral, then -0.5 m/s per sample down to 14 m/s.
-        speeds = [22.0, 22.0] + list(np.arange(21.5, 13.9, -0.5))
+        # 22 m/s in 3rd, neutral, then -0.5 m/s per sample down to the end speed, 15 m/s: the
+        # sample that ends the test is the last one (the node closes its bag at the end).
+        speeds = [22.0, 22.0] + list(np.arange(21.5, 14.9, -0.5))
         for k, v in enumerate(speeds):
             gear = 3 if k < 2 else 0
             gear_pub.publish(Int8(data=gear))
