@@ -10,7 +10,9 @@ Every sample of the test cycle is due on the sim's tick grid (10 Hz samples, 100
 ``play`` publishes a sample on the ``/clock`` message that reaches its time, and the sim holds
 the newest input of each topic for its next tick - the same zero-order hold as ``simulate``. So
 the only difference is a delay ``d`` of whole ticks when the ``/clock`` -> play -> sim round trip
-takes longer than one paced tick (1 / (rate_hz * real_time_factor) of wall time). A delay of
+takes longer than one paced tick (1 / (rate_hz * real_time_factor) of wall time). The test runs
+at real time (10 ms per tick), as a user plays a bag; at 2x (5 ms) a loaded 2-core CI machine put
+only 42 % of the inputs on their own tick, though every tick stayed within (T1). A delay of
 the inputs delays the response: ``v_sim(t) = v_off(t - d)`` (a time-invariant system started from
 rest in an idle lead), hence
 
@@ -50,7 +52,7 @@ SEDAN = config_path('sedan.yaml')
 RATE_HZ = 100.0              # sedan.yaml rate_hz: the sim's publish (and /clock) period 10 ms
 PHYSICS_RATE_HZ = 1000.0     # sedan.yaml physics_rate_hz
 START_RTF = 0.5             # until everything is matched
-REAL_TIME_FACTOR = 2.0
+REAL_TIME_FACTOR = 1.0         # real time, as a user plays a bag: a paced tick is 10 ms of wall
 IDLE_LEAD_S = 3.0            # the synthetic cycle's; WLTC idles for 11 s
 WLTC_S = 30.0
 DELAY_TICKS = 3              # allowed input delay d in (T1), in publish periods

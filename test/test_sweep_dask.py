@@ -117,15 +117,19 @@ def test_killed_worker_loses_and_duplicates_nothing(client, study_file, serial, 
             target = max(busy, key=lambda a: len(busy[a]))
             pid = client.run(os.getpid, workers=[target])[target]
             os.kill(pid, signal.SIGKILL)
-            killed.append((pid, len(busy[target])))
+            killed.append((pid, len(busy[target]), done))
     table = sweep(study_file, str(tmp_path / 'out'), scheduler=client, progress=False,
                   plots=False, callback=kill_one)
     assert killed and killed[0][1] >= 1                # it was running a point
     same_table(table, serial)
     errors = [e for e in table.column('error').to_pylist() if e]
     assert len(errors) == 2                            # only the invalid point
-    assert str(killed[0][0]) not in {w.rsplit(':', 1)[1] for w in
-                                     table.column('worker').to_pylist()}
+    # The killed worker's results are only those gathered before the kill (the first finished
+    # task may well have been its own); every point it was running was recomputed elsewhere.
+    pid, _, done_at_kill = killed[0]
+    by_killed = {r['point_id'] for r in table.to_pylist()
+                 if r['worker'].rsplit(':', 1)[1] == str(pid)}
+    assert len(by_killed) <= done_at_kill, (by_killed, done_at_kill)
 
 
 def _wait_for(predicate, what, timeout_s=START_TIMEOUT_S):
