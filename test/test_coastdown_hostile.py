@@ -104,7 +104,7 @@ def test_force_signal_fit_is_honest_under_every_breaker(hostile_5pct):
 def test_speed_only_fit_is_conditional_on_m_eq_and_says_so(hostile_5pct):
     """Speed alone cannot see the rotating mass: the intervals are labelled conditional on
     m_eq = 1.03 m and cover the truth scaled to that m_eq; the m_eq-inclusive intervals are
-    wider and reach the true (5 %) rotating mass's values."""
+    wider and cover the true (5 %) rotating mass's values in 85-99 % of the seeds."""
     truth, _, (stats, incl, docs) = hostile_5pct
     assert all(d['method'] == 'speed_only' and d['rotating_inertia'] is None for d in docs)
     assert all('1.03 m' in d['ci95_conditional_on'] for d in docs)
@@ -118,18 +118,45 @@ def test_speed_only_fit_is_conditional_on_m_eq_and_says_so(hostile_5pct):
     for k, (covered, ratio) in report.items():
         assert COVERAGE[0] <= covered <= COVERAGE[1], (k, covered)
         assert ratio <= MAX_WIDTH_PER_SPREAD, (k, ratio)
-    # Unconditional: the assumed m_eq's uncertainty is in, so the true F0 and c are inside
-    # in most seeds although the assumption is 2 % of m off; a conditional interval is not.
-    # 5 % sits at the edge of the assumed 1-5 % range, so the inclusive interval holds it in
-    # 83.5 % of the seeds (measured), not 95 %: >= 75 % asserted.
-    for k in ('f0', 'c'):
+    # Unconditional: ci95_incl_m_eq holds for any rotating mass in 1-5 % of m (the union of
+    # the conditional intervals over that range), so it covers the true 5 % rotating mass's
+    # values in 85-99 % of the seeds; its width is the m_eq range's (4 % of the force), far
+    # more than the estimates' spread (the data cannot narrow what they cannot see): printed.
+    for k in ('f0', 'f1', 'c'):
         lo, hi = incl[k]
         est, clo, chi = stats[k]
         inside = float(np.mean((lo <= target[k]) & (target[k] <= hi)))
         inside_conditional = float(np.mean((clo <= target[k]) & (target[k] <= chi)))
-        print(k, 'incl m_eq coverage', inside, 'conditional', inside_conditional)
-        assert inside >= 0.75 and inside > inside_conditional + 0.1, (k, inside)
+        spread = float(np.percentile(est, 97.5) - np.percentile(est, 2.5))
+        print(f'{k}: incl m_eq coverage {inside:.3f} (conditional {inside_conditional:.3f}), '
+              f'mean width {np.mean(hi - lo):.4g} = {np.mean(hi - lo) / spread:.2f}x the '
+              'spread of the estimates')
+        assert COVERAGE[0] <= inside <= COVERAGE[1], (k, inside)
         assert np.all(hi - lo > chi - clo)
+        if k != 'f1':           # f1's own scatter is larger than the 2 % of m_eq offset
+            assert inside > inside_conditional + 0.1, (k, inside, inside_conditional)
+
+
+def test_m_eq_inclusive_interval_by_hand():
+    """The union over m_eq in [1.01 m, 1.05 m] of the conditional interval ``m_eq (r +- h)``
+    (r, h the per-mass values at the assumed 1.03 m): ends at 1.01/1.03 x the conditional low
+    end and 1.05/1.03 x its high end for a positive coefficient, by hand; a stated 0.5 %
+    allowance gets 0 % .. 2.5 %."""
+    truth = Truth(rotating_fraction=0.03)
+    runs = as_runs(one_test(truth), truth, force=False)
+    res = fit_coastdown(runs, methods=())
+    assert res.m_eq_range_kg == pytest.approx((1.01 * truth.mass_kg, 1.05 * truth.mass_kg))
+    for k in ('f0', 'c'):
+        lo, hi = res.ci95[k]
+        ilo, ihi = res.ci95_incl_m_eq[k]
+        assert ilo == pytest.approx(lo * 1.01 / 1.03, rel=1e-12)
+        assert ihi == pytest.approx(hi * 1.05 / 1.03, rel=1e-12)
+    res = fit_coastdown(runs, methods=(), rotating_mass_fraction=0.005)
+    assert res.m_eq_range_kg == pytest.approx((truth.mass_kg, 1.025 * truth.mass_kg))
+    lo, hi = res.ci95['f0']
+    ilo, ihi = res.ci95_incl_m_eq['f0']
+    assert ilo == pytest.approx(lo / 1.005, rel=1e-12)
+    assert ihi == pytest.approx(hi * 1.025 / 1.005, rel=1e-12)
 
 
 def test_low_rotating_mass_force_signal():

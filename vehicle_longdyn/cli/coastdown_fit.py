@@ -247,8 +247,9 @@ def format_report(result: CoastdownFit, *, n_bags: int, wheel_radius_m) -> str:
         incl = result.ci95_incl_m_eq or {}
         parts = [f'{k} {v[0]:.4g} .. {v[1]:.4g}' for k, v in incl.items() if v]
         if parts:
-            lines.append('95 % CI incl. the m_eq uncertainty (rotating mass 1 % .. 5 % of m): '
-                         + ', '.join(parts))
+            lo, hi = (m / result.mass_kg - 1.0 for m in result.m_eq_range_kg)
+            lines.append(f'95 % CI for any rotating mass {100 * lo:.3g} % .. {100 * hi:.3g} % '
+                         'of m (union of the conditional intervals): ' + ', '.join(parts))
     lines.append('')
     if result.rotating_inertia_kg_m2 is None:
         lines.append('rotating inertia: null (not determined by these data)')

@@ -20,8 +20,8 @@ gets it from one independent fact, and says which (``method``):
 ``speed_only``
     none of the above: the inertia cannot be determined and is reported as None; forces assume
     ``m_eq = 1.03 m``, the UN GTR 15 default rotating-mass allowance, and the intervals are
-    labelled conditional on it (``conditional_on``); ``ci95_incl_m_eq`` adds the assumption's
-    own uncertainty (rotating mass rectangular over 1 % .. 5 % of m).
+    labelled conditional on it (``conditional_on``); ``ci95_incl_m_eq`` holds for any rotating
+    mass in 1 % .. 5 % of m (the union of the conditional intervals over that m_eq range).
 
 Intervals: each run's fit covariance is residual-based (Newey-West), pairs are averaged and
 the run-to-run scatter beyond those covariances widens them (Birge ratio,
@@ -47,11 +47,10 @@ from vehicle_longdyn.coastdown.segments import CoastdownError, CoastRun
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
 
 GTR15_ROTATING_MASS_FRACTION = 0.03    # UN GTR 15: default rotating mass, 3 % of the mass
-# The speed-only fit's honest doubt about that default: a rectangular (GUM type B)
-# distribution of the rotating mass over 1 % .. 5 % of m, the range the default sits in the
-# middle of (a car's wheels, tyres, brakes and the driveline after the gearbox), standard
-# uncertainty 2 % / sqrt(3).
-ROTATING_FRACTION_STD = 0.02 / np.sqrt(3.0)
+# The speed-only fit's honest doubt about that default: the rotating mass may be anywhere in
+# 1 % .. 5 % of m, the range the default sits in the middle of (a car's wheels, tyres, brakes
+# and the driveline after the gearbox); a stated allowance f gets the same +- 2 % of m.
+ROTATING_FRACTION_HALF_RANGE = 0.02
 CONDITIONAL_TEXT = ('m_eq = 1.03 m (UN GTR 15 default rotating mass, assumed, not measured): '
                     'the intervals exclude its uncertainty')
 FORCE_SIGNAL_TEXT = {'road': 'tyre force at the road, carrying the rolling resistance',
@@ -116,6 +115,7 @@ class CoastdownFit:
     precision: Precision
     conditional_on: Optional[str] = None
     ci95_incl_m_eq: Optional[Dict[str, Optional[Tuple[float, float]]]] = None
+    m_eq_range_kg: Optional[Tuple[float, float]] = None
     force_signal: Optional[str] = None
     rolling_in_signal: Optional[Tuple[float, float]] = None
     primary: str = PRIMARY_METHOD
@@ -231,6 +231,27 @@ def _absolute(rel_mean, rel_cov, m_eq, var_m_eq, dof):
     return Coefficients(*map(float, val), half_width95=tuple(map(float, hw)))
 
 
+def union_over_m_eq(rel_mean, rel_cov, dof, m_eq_lo, m_eq_hi):
+    """95 % intervals that hold for every ``m_eq`` in ``[m_eq_lo, m_eq_hi]``: the union of the
+    conditional intervals ``m_eq (rel +- t s_rel)`` over that range.
+
+    Every coefficient is ``rel m_eq`` (force = deceleration per unit mass x m_eq) and the
+    interval's ends are linear in ``m_eq``, so the union's ends are at the range's ends.
+    Whatever the true ``m_eq`` in the range, the union contains the conditional interval at
+    it, so it covers the truth at least as often as that one (>= 95 %); a probability spread
+    over the range (the delta method) under-covers a truth near an end of it.
+    """
+    hw = t95(dof) * np.sqrt(np.abs(np.diag(rel_cov)))
+    out = {}
+    for k, name in enumerate(COEFFICIENTS):
+        if not np.isfinite(hw[k]):
+            out[name] = None
+            continue
+        ends = [m * (rel_mean[k] + s * hw[k]) for m in (m_eq_lo, m_eq_hi) for s in (-1, 1)]
+        out[name] = (float(min(ends)), float(max(ends)))
+    return out
+
+
 def _intervals(coef: Coefficients) -> Dict[str, Optional[Tuple[float, float]]]:
     """``{f0, f1, c: (lo, hi) or None}`` from a :class:`Coefficients`' half-widths."""
     out = {}
@@ -293,7 +314,8 @@ def fit_coastdown(runs: Sequence[CoastRun], *, mass_kg: Optional[float] = None,
     use_force : False ignores ``tractive_force`` (speed-only fit).
     settle_s : the first seconds of every run that are not fitted (``SETTLE_S``).
     rotating_mass_fraction : the stated rotating-mass allowance m_r / m for a speed-only fit
-        (default: the UN GTR 15 3 %).
+        (default: the UN GTR 15 3 %); ``ci95_incl_m_eq`` holds for any allowance within
+        +- 2 % of m of it (``ROTATING_FRACTION_HALF_RANGE``, not below 0).
 
     Returns
     -------
@@ -398,9 +420,9 @@ def fit_coastdown(runs: Sequence[CoastRun], *, mass_kg: Optional[float] = None,
         assumption = ('speed alone fixes only F0/m_eq and c/m_eq: the rotating inertia is not '
                       'identifiable and is not reported; forces assume m_eq = 1.03 m (UN GTR '
                       '15 default rotating mass), so the 95 % intervals are conditional on '
-                      'it (ci95_incl_m_eq adds its uncertainty, rotating mass 1 % to 5 % of '
-                      'm). Give --rotating-inertia, or record tractive_force and wheel_speed, '
-                      'or runs at two masses')
+                      'it (ci95_incl_m_eq holds for any rotating mass within 2 % of m of '
+                      'it). Give --rotating-inertia, or record tractive_force and '
+                      'wheel_speed, or runs at two masses')
 
     pairs = pair_runs(runs)
     by_method = {}
@@ -437,19 +459,18 @@ def fit_coastdown(runs: Sequence[CoastRun], *, mass_kg: Optional[float] = None,
     best = by_method[primary_name]
     ci = _intervals(best)
     ci['rotating_inertia'] = inertia_ci
-    ci_m_eq = None
+    ci_m_eq = m_eq_range = None
     if conditional_on is not None:
-        # The same pair means with the assumed m_eq's own uncertainty propagated (delta
-        # method): a rectangular distribution of the rotating mass over 1 % .. 5 % of m.
-        with_m_eq = _absolute(pair_mean, pair_cov, m_eq_ref,
-                              (ROTATING_FRACTION_STD * m_ref) ** 2, pair_dof)
-        ci_m_eq = _intervals(with_m_eq)
+        # The same pair means, for any rotating mass within +- 2 % of m of the assumed one.
+        m_eq_range = (m_ref * (1.0 + max(fraction - ROTATING_FRACTION_HALF_RANGE, 0.0)),
+                      m_ref * (1.0 + fraction + ROTATING_FRACTION_HALF_RANGE))
+        ci_m_eq = union_over_m_eq(pair_mean, pair_cov, pair_dof, *m_eq_range)
     prec = precision_statistics(runs, primary, pairs, m_eq_ref)
     return CoastdownFit(
         f0_n=best.f0_n, f1_n_s_per_m=best.f1_n_s_per_m, c_n_s2_per_m2=best.c_n_s2_per_m2,
         rotating_inertia_kg_m2=inertia, method=method, ci95=ci, runs=len(runs), mass_kg=m_ref,
         equivalent_mass_kg=float(m_eq_ref), assumption=assumption, by_method=by_method,
         inertia_by_method=inertia_by_method, run_fits=primary, precision=prec,
-        conditional_on=conditional_on, ci95_incl_m_eq=ci_m_eq,
+        conditional_on=conditional_on, ci95_incl_m_eq=ci_m_eq, m_eq_range_kg=m_eq_range,
         force_signal=force_signal if method == 'tractive_force' else None,
         rolling_in_signal=rolling_in_signal, primary=primary_name)
