@@ -19,7 +19,7 @@ from vehicle_longdyn.io.csvio import write_pedal_csv
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PUBLIC = ['CycleRun', 'ConfigError', 'PedalCycle', 'SimResult', 'Simulator', 'VehicleConfig',
           'config_from_flat', 'drive_cycle', 'fit_coastdown', 'load_config', 'performance',
-          'simulate', 'sweep']
+          'simulate', 'simulate_many', 'drive_cycles', 'sweep']
 HEAVY = ('rclpy', 'rosbags', 'matplotlib', 'mcap', 'numpy', 'scipy', 'numba', 'yaml')
 
 

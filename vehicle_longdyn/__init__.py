@@ -11,7 +11,8 @@ The public Python API (stable names, no ROS needed)::
     fit = vl.fit_coastdown(['cd_bag'])            # road load and rotating inertia
     table = vl.sweep('study.yaml', 'results/')    # a study on Dask -> pyarrow table
 
-Also :func:`config_from_flat`, :class:`Simulator` (the stepping simulator of the ``sim``
+Also :func:`simulate_many` and :func:`drive_cycles` (many configs or cycles at once, on
+every core), :func:`config_from_flat`, :class:`Simulator` (the stepping simulator of the ``sim``
 node), and the types :class:`VehicleConfig`, :class:`PedalCycle`, :class:`SimResult`,
 :class:`CycleRun`, :class:`ConfigError`. Each name is imported when it is first used, so
 ``import vehicle_longdyn`` loads nothing else (see ``docs/interfaces.md#python-api``).
@@ -25,6 +26,8 @@ _PUBLIC = {
     'config_from_flat': 'vehicle_longdyn.api',
     'simulate': 'vehicle_longdyn.api',
     'drive_cycle': 'vehicle_longdyn.api',
+    'simulate_many': 'vehicle_longdyn.api',
+    'drive_cycles': 'vehicle_longdyn.api',
     'CycleRun': 'vehicle_longdyn.api',
     'performance': 'vehicle_longdyn.api',
     'fit_coastdown': 'vehicle_longdyn.api',

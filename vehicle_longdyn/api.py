@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
     from vehicle_longdyn.physics.records import PedalCycle, SimResult
 
 __all__ = ['load_config', 'config_from_flat', 'simulate', 'drive_cycle', 'CycleRun',
-           'performance', 'fit_coastdown']
+           'simulate_many', 'drive_cycles', 'performance', 'fit_coastdown']
 
 PathLike = Union[str, os.PathLike]
 REFERENCE_HZ = 1000.0         # drive_cycle without a physics rate: refined steps at this rate
@@ -208,6 +208,163 @@ def drive_cycle(config, cycle, *, physics_rate_hz: Optional[float] = None,
                    output_rate_hz=rate)
     return CycleRun(pedals=record.pedals, result=record.result, trace=record.report,
                     drive=record)
+
+
+# ---- batches: many runs at once on every core (issue 13) ---------------------------------
+def _workers(workers: Optional[int], n_runs: int) -> int:
+    """The thread count of a batch: ``workers``, else one per core this process may use."""
+    if workers is None:
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except AttributeError:     # not on Linux
+            cores = os.cpu_count() or 1
+        return max(1, min(cores, n_runs))
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f'workers = {workers!r} is invalid: allowed an integer >= 1 or None '
+                         '(one per core)')
+    return min(workers, max(n_runs, 1))
+
+
+def _pairs(what_a: str, a, single_a, what_b: str, b, single_b) -> list:
+    """(a, b) pairs of a batch: a sequence against one item, or two sequences item by item."""
+    many_a = not single_a(a)
+    many_b = not single_b(b)
+    if many_a:
+        a = list(a)
+    if many_b:
+        b = list(b)
+    if many_a and many_b:
+        if len(a) != len(b):
+            raise ValueError(f'{what_a} has {len(a)} items and {what_b} {len(b)}: allowed '
+                             'sequences of the same length (paired item by item), or one '
+                             'item against a sequence')
+        return list(zip(a, b))
+    if many_a:
+        return [(item, b) for item in a]
+    if many_b:
+        return [(a, item) for item in b]
+    return [(a, b)]
+
+
+def _single_config(config) -> bool:
+    from vehicle_longdyn.physics.params import VehicleConfig
+    return isinstance(config, (VehicleConfig, str, os.PathLike))
+
+
+def _single_inputs(inputs) -> bool:
+    from vehicle_longdyn.physics.records import PedalCycle
+    return isinstance(inputs, (PedalCycle, CycleRun, str, os.PathLike, Mapping))
+
+
+def _single_cycle(cycle) -> bool:
+    """A name, path or mapping, or a ``(time_s, speed_m_per_s)`` pair of number arrays."""
+    if isinstance(cycle, (str, os.PathLike, Mapping)):
+        return True
+    import numpy as np
+    try:
+        first = np.asarray(cycle[0], dtype=float)
+    except (TypeError, ValueError, IndexError, KeyError):
+        return False
+    return first.ndim == 1
+
+
+def _run_batch(fn, jobs: list, workers: Optional[int]) -> list:
+    """``fn(*job)`` for every job, in order, on ``workers`` threads (the compiled loops release
+    the GIL, so the threads run on every core); the first failure is raised naming its item.
+    """
+    def one(index, job):
+        try:
+            return fn(*job)
+        except Exception as exc:          # noqa: BLE001 - re-raised below, naming the item
+            return _Failure(index, exc)
+
+    n_threads = _workers(workers, len(jobs))
+    if n_threads == 1:
+        results = [one(i, job) for i, job in enumerate(jobs)]
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=n_threads,
+                                thread_name_prefix='vehicle_longdyn') as pool:
+            results = list(pool.map(one, range(len(jobs)), jobs))
+    for result in results:
+        if isinstance(result, _Failure):
+            result.throw()
+    return results
+
+
+@dataclass(frozen=True)
+class _Failure:
+    index: int
+    exc: BaseException
+
+    def throw(self):
+        message = f'item {self.index} of the batch: {self.exc}'
+        try:
+            again = type(self.exc)(message)
+        except Exception:                  # noqa: BLE001 - an exception type of other arguments
+            again = RuntimeError(message)
+        raise again from self.exc
+
+
+def simulate_many(configs, inputs, physics_rate_hz: Optional[float] = None, *,
+                  output_rate_hz: Optional[float] = None, duration_s: Optional[float] = None,
+                  workers: Optional[int] = None) -> list:
+    """:func:`simulate` over many configs or many input cycles at once, on every core.
+
+    ``configs`` is one config (as :func:`simulate` takes it) or a sequence of them; ``inputs``
+    one input cycle or a sequence. One config runs every input; one input runs on every
+    config; two sequences of the same length run item by item (for every config on every
+    cycle, pass the pairs, e.g. from ``itertools.product``). The other arguments are those of
+    :func:`simulate`, the same for every run; ``workers`` is the number of threads (default:
+    one per core; 1 runs one after the other in the calling thread).
+
+    The runs are in-process threads: the compiled kernel releases the GIL, so they use every
+    core. The results are those of the serial :func:`simulate` calls, bit for bit, in the
+    order of the pairs. Configs and input files are read (and checked) before the first run
+    starts; a bad item raises the error of :func:`simulate` prefixed with its index.
+    """
+    jobs = _pairs('configs', configs, _single_config, 'inputs', inputs, _single_inputs)
+    prepared = []
+    for index, (config, cycle) in enumerate(jobs):
+        try:
+            config = _config(config)
+            prepared.append((config, _pedal_cycle(cycle, config)))
+        except Exception as exc:           # noqa: BLE001 - re-raised naming the item
+            _Failure(index, exc).throw()
+
+    def one(config, cycle):
+        return simulate(config, cycle, physics_rate_hz, output_rate_hz=output_rate_hz,
+                        duration_s=duration_s)
+    return _run_batch(one, prepared, workers)
+
+
+def drive_cycles(configs, cycles, *, physics_rate_hz: Optional[float] = None,
+                 control_rate_hz: float = 10.0, road_grade: float = 0.0,
+                 params: Optional['DriverParams'] = None,
+                 output_rate_hz: Optional[float] = None,
+                 workers: Optional[int] = None) -> list:
+    """:func:`drive_cycle` over many configs or many speed cycles at once, on every core.
+
+    ``configs`` is one config or a sequence; ``cycles`` one speed cycle (as
+    :func:`drive_cycle` takes it: a name, a CSV path, a mapping, or one ``(time_s,
+    speed_m_per_s)`` pair of arrays) or a sequence of them. The pairing, ``workers``, the
+    order and the errors are those of :func:`simulate_many`; the other arguments are those of
+    :func:`drive_cycle`, the same for every run. Returns the :class:`CycleRun` of each pair,
+    equal to the serial :func:`drive_cycle` calls bit for bit.
+    """
+    jobs = _pairs('configs', configs, _single_config, 'cycles', cycles, _single_cycle)
+    prepared = []
+    for index, (config, cycle) in enumerate(jobs):
+        try:
+            prepared.append((_config(config), _speed_cycle(cycle)))
+        except Exception as exc:           # noqa: BLE001 - re-raised naming the item
+            _Failure(index, exc).throw()
+
+    def one(config, cycle):
+        return drive_cycle(config, cycle, physics_rate_hz=physics_rate_hz,
+                           control_rate_hz=control_rate_hz, road_grade=road_grade,
+                           params=params, output_rate_hz=output_rate_hz)
+    return _run_batch(one, prepared, workers)
 
 
 def performance(config):
