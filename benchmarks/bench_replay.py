@@ -2,20 +2,28 @@
 sedan.yaml at 1 kHz physics, 100 Hz output. Prints the real-time factor (end to end, and of
 the physics alone) and the bag write throughput (messages/s); the cost of crash-safe bags
 (0.5 s chunks synced to the disk against 1 MiB chunks flushed only: time and size); and the
-package's writer against one rosbags ``Writer.write`` per message.
+package's writer against one rosbags ``Writer.write`` per message. First the start-up (issue 13:
+``replay`` of a 2-row CSV in under 0.5 s wall): a fresh ``replay`` process against a bare
+``python`` and one that only imports numpy and numba, alternately (A B C A B C ..., median),
+wall and CPU time, and where the replay's own start-up goes (``python -X importtime``).
 
 The pedal bag is the shipped WLTC class 3b bag in ``vehicle_longdyn/data/pedal_cycles/`` when
 present; otherwise one is generated here with the driver model (or, failing that, a seeded
 pseudo-random 1800 s cycle).
 
-Run: python benchmarks/bench_replay.py   (no asserts on time: shared, noisy machines)
+Run: python benchmarks/bench_replay.py [--startup-only] [--rounds 7]
+(no asserts on time: shared, noisy machines)
 """
 
+import argparse
 import contextlib
 import io
 import os
 import pathlib
+import resource
 import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -111,10 +119,85 @@ def generated_pedal_bag(workdir, config):
     return pathlib.Path(path), how
 
 
-def main():
+def _child_run(argv, env):
+    """Wall and CPU (user + system) seconds of one child process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise RuntimeError(f'{argv}: exit {proc.returncode}: {proc.stderr.strip()}')
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _import_costs(argv, env, names):
+    """Cumulative import time (s) of each of ``names`` in one ``-X importtime`` run."""
+    proc = subprocess.run([sys.executable, '-X', 'importtime'] + argv[1:], env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    costs = {}
+    for line in proc.stderr.splitlines():
+        parts = line.split('|')
+        if len(parts) == 3 and parts[2].strip() in names and parts[2].strip() not in costs:
+            costs[parts[2].strip()] = int(parts[1]) / 1e6
+    return costs
+
+
+def startup(workdir, rounds):
+    """The start-up figure of issue 13: ``replay`` of a 2-row CSV, a fresh process each time."""
+    csv = os.path.join(workdir, 'two_rows.csv')
+    with open(csv, 'w') as f:
+        f.write('time_s,throttle,brake,gear,road_grade\n0.0,0.3,0.0,1,0.0\n1.0,0.3,0.0,1,0.0\n')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    runs = {
+        'python -c pass': [sys.executable, '-c', 'pass'],
+        'import numpy, numba': [sys.executable, '-c', 'import numpy, numba'],
+        'replay, 2-row CSV': [sys.executable, '-m', 'vehicle_longdyn.cli.replay', '--params',
+                              'sedan', '--inputs', csv, '--output',
+                              os.path.join(workdir, 'two_rows_out.csv'), '--overwrite'],
+    }
+    _child_run(runs['replay, 2-row CSV'], env)       # the compiled kernel's cache is written
+    walls = {label: [] for label in runs}
+    cpus = {label: [] for label in runs}
+    for _ in range(rounds):
+        for label, argv in runs.items():
+            wall, cpu = _child_run(argv, env)
+            walls[label].append(wall)
+            cpus[label].append(cpu)
+    print(f'start-up: a fresh process each, A B C A B C ..., median of {rounds} (load average '
+          f'{", ".join(f"{x:.1f}" for x in os.getloadavg())})')
+    for label in runs:
+        print(f'  {label:<22} wall {statistics.median(walls[label]):6.3f} s   CPU '
+              f'{statistics.median(cpus[label]):6.3f} s   (walls '
+              f'{", ".join(f"{w:.2f}" for w in walls[label])})')
+    replay_wall = statistics.median(walls['replay, 2-row CSV'])
+    floor = statistics.median(walls['import numpy, numba'])
+    print(f'  replay of a 2-row CSV: {replay_wall:.3f} s wall (goal < 0.5 s: '
+          f'{"met" if replay_wall < 0.5 else "not met"}), of which importing numpy + numba '
+          f'alone {floor:.3f} s')
+    names = ('numpy', 'numba', 'vehicle_longdyn.cli.common', 'vehicle_longdyn.io.config',
+             'vehicle_longdyn.io.bags', 'vehicle_longdyn.analysis.consumption', 'scipy.linalg',
+             'scipy.interpolate', 'scipy.optimize', 'scipy.stats', 'rosbags')
+    costs = _import_costs(runs['replay, 2-row CSV'], env, names)
+    print('  replay imports (python -X importtime, cumulative, one run): '
+          + ', '.join(f'{name} {costs[name]:.3f} s' for name in names if name in costs)
+          + '; not imported: '
+          + ', '.join(name for name in names if name not in costs))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--startup-only', action='store_true', help='only the start-up figure')
+    parser.add_argument('--rounds', type=int, default=7, help='start-up rounds (median)')
+    args = parser.parse_args(argv)
     config = load_config(CONFIG)
     workdir = tempfile.mkdtemp(prefix='bench_replay_')
     try:
+        startup(workdir, args.rounds)
+        if args.startup_only:
+            return
         pedal_bag = shipped_pedal_bag()
         how = 'shipped'
         if pedal_bag is None:

@@ -2,7 +2,7 @@
 
 Layers, lowest first (docs/CONTRIBUTING.md numbers them 0-3 and splits its layer 1 here)::
 
-    0  vehicle_longdyn (the lazy package root), vehicle_longdyn.interfaces
+    0  vehicle_longdyn (the lazy package root), vehicle_longdyn.interfaces, .lazy
     1  vehicle_longdyn.physics
     2  vehicle_longdyn.analysis, .driver, .coastdown
     3  vehicle_longdyn.io
@@ -23,7 +23,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = 'vehicle_longdyn'
 LAYERS = {
     PACKAGE: 0, f'{PACKAGE}.interfaces': 0,
-    f'{PACKAGE}.physics': 1,
+    f'{PACKAGE}.lazy': 0, f'{PACKAGE}.physics': 1,
     f'{PACKAGE}.analysis': 2, f'{PACKAGE}.driver': 2, f'{PACKAGE}.coastdown': 2,
     f'{PACKAGE}.io': 3,
     f'{PACKAGE}.nodes': 4, f'{PACKAGE}.cli': 4, f'{PACKAGE}.demo': 4, f'{PACKAGE}.api': 4,

@@ -18,7 +18,7 @@ node), and the types :class:`VehicleConfig`, :class:`PedalCycle`, :class:`SimRes
 ``import vehicle_longdyn`` loads nothing else (see ``docs/interfaces.md#python-api``).
 """
 
-import importlib
+from vehicle_longdyn.lazy import lazy_names
 
 # public name -> the module that defines it
 _PUBLIC = {
@@ -42,15 +42,4 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name):
-    """Import a public name on first use (PEP 562)."""
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(globals(), _PUBLIC)

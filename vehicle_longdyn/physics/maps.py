@@ -124,3 +124,65 @@ def check_ocv_curve(soc, ocv_v) -> None:
     """Load-time check of the OCV table (SOC 0..1 increasing, voltages > 0)."""
     check_curve('battery.ocv_soc', soc, 'battery.ocv_v', ocv_v, x_lo=0.0, x_hi=1.0,
                 y_lo=0.0, y_hi=2000.0, y_unit='V', y_lo_open=True)
+
+
+def _pchip_end(h0, h1, m0, m1):
+    """The end slope of a PCHIP curve: the one-sided three-point estimate, shape-preserving."""
+    d = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    if np.sign(d) != np.sign(m0):
+        return 0.0
+    if np.sign(m0) != np.sign(m1) and abs(d) > 3.0 * abs(m0):
+        return 3.0 * m0
+    return d
+
+
+def pchip_slopes(x, y) -> np.ndarray:
+    """The slopes dy/dx at the breakpoints of the monotone cubic (PCHIP, Fritsch-Carlson) of
+    ``(x, y)``, as scipy's ``PchipInterpolator(x, y).derivative()(x)`` gives them, to the bit:
+    0 at a local extremum or beside a flat segment, else the weighted harmonic mean of the
+    neighbouring secants; the ends by the one-sided three-point estimate; the last value is
+    the derivative of the last segment's cubic evaluated at its right end, as scipy evaluates
+    it there. Plain numpy, so packing a config does not load scipy."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    h = x[1:] - x[:-1]
+    m = (y[1:] - y[:-1]) / h
+    d = np.empty_like(y)
+    if y.size == 2:
+        d[:] = m[0]
+    else:
+        w1 = 2.0 * h[1:] + h[:-1]
+        w2 = h[1:] + 2.0 * h[:-1]
+        flat = (np.sign(m[1:]) != np.sign(m[:-1])) | (m[1:] == 0.0) | (m[:-1] == 0.0)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            mean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
+            d[1:-1] = np.where(flat, 0.0, 1.0 / mean)
+        d[0] = _pchip_end(h[0], h[1], m[0], m[1])
+        d[-1] = _pchip_end(h[-1], h[-2], m[-1], m[-2])
+    # the cubic of the last segment (scipy's CubicHermiteSpline coefficients), its derivative
+    # 3 c0 s^2 + 2 c1 s + c2 summed in scipy's order at s = h
+    t = (d[-2] + d[-1] - 2.0 * m[-1]) / h[-1]
+    c0 = t / h[-1]
+    c1 = (m[-1] - d[-2]) / h[-1] - t
+    s = h[-1]
+    out = d.copy()
+    out[-1] = d[-2] * 1.0 * 1.0 + (c1 * 2.0) * s * 1.0 + (c0 * 3.0) * (s * s) * 1.0
+    return out
+
+
+def pchip_curve(x, y, at) -> np.ndarray:
+    """The PCHIP curve of ``(x, y)`` at the points ``at`` (held at its end values outside
+    ``x``), in the kernel's Hermite form (``sources.ice.wot_torque``); equal to scipy's
+    ``PchipInterpolator`` to round-off."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    d = pchip_slopes(x, y)
+    w = np.clip(np.asarray(at, dtype=np.float64), x[0], x[-1])
+    i = np.clip(np.searchsorted(x, w, side='right') - 1, 0, x.size - 2)
+    h = x[i + 1] - x[i]
+    u = (w - x[i]) / h
+    h00 = (1.0 + 2.0 * u) * (1.0 - u) ** 2
+    h10 = u * (1.0 - u) ** 2
+    h01 = u * u * (3.0 - 2.0 * u)
+    h11 = u * u * (u - 1.0)
+    return h00 * y[i] + h10 * h * d[i] + h01 * y[i + 1] + h11 * h * d[i + 1]

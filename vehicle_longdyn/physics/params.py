@@ -217,9 +217,8 @@ class Engine(ParameterGroup):
         rpm = np.asarray(rpm, dtype=float)
         if self.wot_torque_poly:
             return np.polyval(self.wot_torque_poly, rpm)
-        from scipy.interpolate import PchipInterpolator
-        x = np.clip(rpm, self.wot_speeds_rpm[0], self.wot_speeds_rpm[-1])
-        return PchipInterpolator(self.wot_speeds_rpm, self.wot_torques_nm)(x)
+        from vehicle_longdyn.physics.maps import pchip_curve
+        return pchip_curve(self.wot_speeds_rpm, self.wot_torques_nm, rpm)
 
 
 @dataclass(frozen=True)

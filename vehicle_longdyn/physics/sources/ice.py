@@ -14,6 +14,7 @@ from vehicle_longdyn.interfaces import RAD_PER_S_TO_RPM, RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics.errors import fail
 from vehicle_longdyn.physics.fuel import bracket
 from vehicle_longdyn.physics.layout import jit, PARAMS
+from vehicle_longdyn.physics.maps import pchip_slopes
 from vehicle_longdyn.physics.sources.common import IDLE, INERTIA, LAUNCH, LIMITER_START, \
     MAX_SPEED
 
@@ -25,11 +26,6 @@ PARAMETER_GROUP = 'engine'
                            'map_n_speed', 'friction_k0', 'friction_k1')
 PART_THROTTLE_CODES = {'linear': 0.0, 'mt': 1.0, 'map': 2.0}
 MT_LOG_LIMIT = 700.0   # exp(709.8) is the largest double: refuse a factor beyond e^700
-
-
-def _pchip_slopes(x, y):
-    from scipy.interpolate import PchipInterpolator
-    return PchipInterpolator(x, y).derivative()(x)
 
 
 def inertia_kg_m2(config) -> float:
@@ -86,7 +82,7 @@ def pack_curves(config, p, tab):
         p[WOT_N] = len(x)
         tab.extend(x)
         tab.extend(y)
-        tab.extend(_pchip_slopes(x, y))
+        tab.extend(pchip_slopes(x, y))
     p[PART_THROTTLE] = PART_THROTTLE_CODES[eng.part_throttle]
     p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b_per_percent, eng.mt_c_rpm, eng.mt_d_rpm
     p[MAP_OFF] = len(tab)
