@@ -15,7 +15,7 @@ import numpy as np
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
 from vehicle_longdyn.physics.sources import full_load_torque, source_torque
 
 THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
@@ -253,7 +253,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
     return throttle, brake, gear_cmd
 
 
-@jit
+@jit_alloc
 def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, cs,
                tt, vt, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
                w_eng, g_eng):

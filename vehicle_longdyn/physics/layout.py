@@ -33,9 +33,26 @@ _COMPILED = []
 
 
 def jit(fn):
-    """Compile with numba when enabled; otherwise return the plain Python function."""
+    """Compile with numba when enabled; otherwise return the plain Python function.
+
+    For functions that allocate no arrays (the whole kernel): compiled without numba's
+    reference counting (each array passed between compiled functions otherwise costs an
+    atomic increment and decrement, which was 20-45 % of a physics step) and with numpy's
+    floating-point error model (x / 0 is inf or nan, no ZeroDivisionError check at every
+    division; the results are the same to the bit). A function that allocates arrays uses
+    :func:`jit_alloc` (numba refuses to compile an allocation here).
+    """
+    return _compile(fn, nrt=False)
+
+
+def jit_alloc(fn):
+    """:func:`jit` for a function that allocates arrays (numba's reference counting on)."""
+    return _compile(fn, nrt=True)
+
+
+def _compile(fn, nrt):
     if _JIT:
-        compiled = numba.njit(cache=True, nogil=True)(fn)
+        compiled = numba.njit(cache=True, nogil=True, error_model='numpy', _nrt=nrt)(fn)
         _COMPILED.append(compiled)
         return compiled
     return fn
