@@ -7,7 +7,9 @@ calls :func:`drive_loop`, which runs the control law of the controller's module 
 every control instant and the kernel's steps in between, and writes the simulator's output
 rows at the output rate as it goes (the same rows :func:`~vehicle_longdyn.physics.model.simulate`
 writes when it replays the pedal cycle, to the bit). Plain Python when numba is absent or
-``VEHICLE_LONGDYN_JIT=0`` (same numbers).
+``VEHICLE_LONGDYN_JIT=0`` (same numbers). Compiled with
+:func:`~vehicle_longdyn.physics.layout.jit_alloc` (``np.interp`` allocates); the kernel steps it
+calls run without reference counting.
 """
 
 import numpy as np
@@ -15,7 +17,7 @@ import numpy as np
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
+from vehicle_longdyn.physics.layout import guard_cache, jit_alloc
 from vehicle_longdyn.physics.sources import full_load_torque, source_torque
 
 THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
@@ -33,7 +35,7 @@ KICKDOWN_WOT_S = 0.5        # full throttle this long lets the speed error choos
  KICKDOWN_S, N_CONST) = range(30)
 
 
-@jit
+@jit_alloc
 def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot):
     """Source torque over (speed, throttle) and the full-load torque over speed, N m."""
     for i in range(w_grid.shape[0]):
@@ -43,7 +45,7 @@ def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot):
         wot[i] = full_load_torque(p, tab, w)
 
 
-@jit
+@jit_alloc
 def m_eq(d, ratios, gear):
     """Equivalent mass in ``gear`` (3.130-3.132); neutral when gear is 0."""
     if gear < 1:
@@ -52,7 +54,7 @@ def m_eq(d, ratios, gear):
     return d[M_NEUTRAL] + d[J_ENGINE] * n * n / d[R] ** 2
 
 
-@jit
+@jit_alloc
 def torque_row(d, w_grid, torque, w, row):
     """Engine torque over the throttle grid at speed w, into ``row``."""
     w = min(max(w, 0.0), d[W_MAX])
@@ -62,7 +64,7 @@ def torque_row(d, w_grid, torque, w, row):
         row[i] = (1.0 - q) * torque[j, i] + q * torque[j + 1, i]
 
 
-@jit
+@jit_alloc
 def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
     """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
     torque_row(d, w_grid, torque, w, row)
@@ -71,7 +73,7 @@ def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
     return np.interp(torque_nm, row, thr_grid)
 
 
-@jit
+@jit_alloc
 def wot_force(d, ratios, eta, w_grid, wot, gear, v):
     """Full-load tractive force in gear at speed v, N (3.195-3.196); 0 beyond max rpm."""
     w_kin = ratios[gear - 1] * v / d[R]
@@ -82,7 +84,7 @@ def wot_force(d, ratios, eta, w_grid, wot, gear, v):
     return eta[gear - 1] * ratios[gear - 1] * t / d[R]
 
 
-@jit
+@jit_alloc
 def coast_torque_w(d, ratios, eta, w_grid, torque, gear, v):
     """Wheel torque at closed throttle in gear (reverse flow, 3.197-3.199), N m."""
     if gear < 1:
@@ -98,7 +100,7 @@ def coast_torque_w(d, ratios, eta, w_grid, torque, gear, v):
     return n * t / d[ETA_REV] if t < 0.0 else eta[gear - 1] * n * t
 
 
-@jit
+@jit_alloc
 def best_gear(d, ratios, eta, w_grid, wot, v, force_n, current):
     """Highest gear at or above the minimum upshift speed able to deliver ``force_n`` with
     the torque margin, else the strongest gear; a downshift must land below the downshift
@@ -123,7 +125,7 @@ def best_gear(d, ratios, eta, w_grid, wot, v, force_n, current):
     return strongest if best < 0 else best
 
 
-@jit
+@jit_alloc
 def choose_gear(d, ratios, eta, w_grid, wot, gear, v, force_n, braking, since_shift_s,
                 force_ahead_n):
     """Manual gear for the next control period (0 = neutral); ``force_ahead_n`` is the
@@ -149,7 +151,7 @@ def choose_gear(d, ratios, eta, w_grid, wot, gear, v, force_n, braking, since_sh
     return best if best > gear else gear
 
 
-@jit
+@jit_alloc
 def engaged_gear(s):
     """The gear engaged now (0 in neutral and during a shift), as the simulator reports it."""
     return int(s[ST.GEAR]) if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0
@@ -162,7 +164,7 @@ CS_INTEGRAL, CS_BRAKING, CS_GEAR, CS_SINCE_SHIFT, CS_WOT, N_CS = range(6)
 REF_NOW, REF_LAUNCH, REF_PRE0, REF_PRE1, REF_LOOK = range(5)
 
 
-@jit
+@jit_alloc
 def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs, v,
             engaged, refs):
     """The control law of one period (the controller's module docstring): throttle, brake

@@ -81,8 +81,10 @@ def _smooth(p, c, s):
 @jit
 def _copy(src, dst):
     """The state without the actuators' pedal history (unused while they are off)."""
-    dst[:_HISTORY_START] = src[:_HISTORY_START]
-    dst[_HISTORY_END:] = src[_HISTORY_END:]
+    for i in range(_HISTORY_START):
+        dst[i] = src[i]
+    for i in range(_HISTORY_END, src.shape[0]):
+        dst[i] = src[i]
 
 
 @jit
