@@ -54,7 +54,7 @@ STOCK_ENV := export AMENT_PREFIX_PATH="$(CURDIR)/$(STOCK_VENV)"; \
 $(STOCK_STAMP): requirements.txt constraints.txt constraints-stock.txt
 	test -x $(STOCK_VENV)/bin/python || $(PYTHON) -m venv $(STOCK_VENV)
 	$(STOCK_VENV)/bin/python -m pip install --quiet 'pip==26.3'
-	grep -v -i -E '^($(STOCK_NAMES))==' requirements.txt > $(STOCK_VENV)/requirements.txt
+	grep -v -i -E '^($(STOCK_NAMES))(\[[^]]*\])?==' requirements.txt > $(STOCK_VENV)/requirements.txt
 	grep -v '^#' constraints-stock.txt >> $(STOCK_VENV)/requirements.txt
 	grep -v -i -E '^($(STOCK_NAMES))==' constraints.txt > $(STOCK_VENV)/constraints.txt
 	$(STOCK_VENV)/bin/python -m pip install --quiet -r $(STOCK_VENV)/requirements.txt \

@@ -6,7 +6,12 @@
 #   rosdep update
 #
 # Debian and Ubuntu package Dask and distributed (universe on Ubuntu 24.04); pyarrow and mcap
-# are not packaged there, so they come from pip (the versions requirements.txt pins).
+# are not packaged there, so they come from pip. Ubuntu 24.04 ships no numba at all (the
+# rosdistro key python3-numba names an apt package noble does not have, so `rosdep install`
+# fails on it): python3-numba-pip installs it from pip (numba >= 0.59 runs on Python 3.12 and
+# on noble's numpy 1.26). pyarrow 26 refuses NumPy 1.x at import ("pyarrow requires NumPy 2.0
+# or newer"), and noble's apt numpy is 1.26.4: the rule asks for pyarrow < 26 (rosdep's pip
+# installer takes a requirement specifier). constraints-stock.txt pins what these give.
 python3-dask:
   debian: [python3-dask]
   ubuntu: [python3-dask]
@@ -20,10 +25,17 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]
 python3-pyarrow-pip:
   debian:
     pip:
-      packages: [pyarrow]
+      packages: ['pyarrow<26']
   ubuntu:
     pip:
-      packages: [pyarrow]
+      packages: ['pyarrow<26']

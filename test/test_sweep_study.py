@@ -13,6 +13,7 @@ import subprocess
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from scipy.integrate import trapezoid
 
 from vehicle_longdyn.sweeps.plots import pareto_front
 from vehicle_longdyn.sweeps.runner import sweep
@@ -188,7 +189,7 @@ def test_coastdown_and_replay_tasks_against_hand_numbers(tmp_path):
     assert cd['f0_rel_error'] == pytest.approx(cd['f0_n'] / cd['true_f0_n'] - 1.0)
     assert cd['run_count'] == 4 and cd['error'] is None
     t, v = load_speed_cycle('nedc')
-    assert rp['distance_m'] == pytest.approx(float(np.trapezoid(v, t)), rel=0.01)
+    assert rp['distance_m'] == pytest.approx(float(trapezoid(v, t)), rel=0.01)
     assert rp['duration_s'] == pytest.approx(float(t[-1] - t[0]), abs=1.0)
     assert rp['source_energy_j'] > rp['aero_energy_j'] + rp['rolling_energy_j'] > 0
 

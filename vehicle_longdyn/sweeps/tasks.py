@@ -207,7 +207,8 @@ def _coast_duration_s(config: VehicleConfig, v0: float, v1: float, grade: float)
     if np.any(force <= 0.0):
         raise ValueError(f'coastdown: the vehicle does not slow down from {v0:g} to '
                          f'{v1:g} m/s (grade {grade:g}, wind {wind:g} m/s)')
-    return float(np.trapezoid(m_eq / force, v))
+    from scipy.integrate import trapezoid   # np.trapezoid is numpy >= 2 (noble has 1.26)
+    return float(trapezoid(m_eq / force, v))
 
 
 def coastdown_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Dict[str, Any]:
