@@ -24,7 +24,11 @@ from vehicle_longdyn.interfaces import NS_PER_S
 
 MAX_CATCHUP_TICKS = 50          # ticks run in one callback at most when the timer ran late
 MAX_BACKLOG_S = 1.0             # a larger backlog (in clock time) re-anchors the tick grid
-FAST_TICKS_PER_CALLBACK = 10    # real_time_factor 0: ticks per callback (inputs read between)
+# real_time_factor 0: ticks per callback (inputs, services and parameters are served between
+# bursts). A wake of the executor costs about what 3-4 ticks cost (the sim waits on ~50
+# entities): bursts of 100 ran 1.56x the sim seconds per CPU second of bursts of 10 (A B A B,
+# medians; 1 s of sim time per burst at 100 Hz, some 10-25 ms of wall time).
+FAST_TICKS_PER_CALLBACK = 100
 
 
 @dataclass(frozen=True)
