@@ -21,11 +21,12 @@ FLOOD_S = 60.0
 
 def test_flood_10_khz_on_all_four_inputs_for_60_s(ros, launch_exe, params_file):
     f = fuzz.flood_and_measure(ros, launch_exe, params_file, rate_hz=FLOOD_HZ,
-                               duration_s=FLOOD_S, steps=20)
+                               duration_s=FLOOD_S, steps=20, processes=4)
     lat = f['latency_ms']
     print(f'flood: {f["flood_per_topic_hz"]:.0f} msg/s on each of 4 inputs for {FLOOD_S:g} s '
           f'(goal {FLOOD_HZ:g}), {f["flood_sent"]} sent, {f["taken_by_sim"]} taken by the sim '
-          f'(the rest replaced in its depth-10 queues); {f["ticks"]} ticks, none lost or '
+          f'(the rest replaced in its depth-10 queues); sim CPU {f["sim_cpu_pct"]:.1f} % of one '
+          f'core while flooded; {f["ticks"]} ticks, none lost or '
           f'doubled; output rate {f["rate_hz"]:.2f} Hz ({100 * (f["rate_hz"] / 100.0 - 1):+.2f} '
           f'%, goal within 1 %); gap p99 {f["gap_p99_periods"]:.2f}x the period (goal < 1.5x), '
           f'max {f["gap_max_periods"]:.2f}x; throttle step -> tractive force p50 '

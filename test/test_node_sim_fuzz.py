@@ -160,7 +160,8 @@ def test_bad_inputs_in_random_order_hold_what_the_contract_says(ros, launch_exe,
 
 
 # ---------------------------------------------------------------------------- flood
-def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5):
+def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5,
+                      processes=1):
     """Flood a 100 Hz sim on the wall clock; return the figures (asserts the invariants)."""
     params = params_file({'rate_hz': RATE_HZ, 'input_timeout_s': 0.0, 'initial.speed': 15.0,
                           'initial.gear': 3})
@@ -182,7 +183,8 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
     ros.spin_for(0.5)
     log = open(os.path.join(ros_tmp(sim), 'flooder.log'), 'w')
     flooder = subprocess.Popen([sys.executable, os.path.join(HERE, 'node_fuzz.py'), 'flood',
-                                '--rate', repr(rate_hz), '--duration', repr(duration_s)],
+                                '--rate', repr(rate_hz), '--duration', repr(duration_s),
+                                '--processes', str(processes)],
                                stdout=subprocess.PIPE, stderr=log, text=True,
                                env=dict(os.environ, PYTHONUNBUFFERED='1'))
     try:
@@ -190,6 +192,7 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
                               60.0), 'the flood did not reach the sim'
         first = len(odom)
         rss_start = rss_bytes(sim.proc.pid)
+        cpu_start, wall_start = cpu_seconds(sim.proc.pid), time.monotonic()
         latencies, level = [], 0.2
         for _ in range(steps):
             level = 0.8 if level == 0.2 else 0.2
@@ -214,6 +217,7 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
             ros.spin_once(0.01)
         last = len(odom)
         rss_end = rss_bytes(sim.proc.pid)
+        cpu_pct = 100 * (cpu_seconds(sim.proc.pid) - cpu_start) / (time.monotonic() - wall_start)
         out, _ = flooder.communicate(timeout=60.0)
     finally:
         if flooder.poll() is None:
@@ -240,7 +244,7 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
         'taken_by_sim': received, 'rate_hz': (len(window) - 1) / span_s,
         'gap_p99_periods': gaps[int(0.99 * (len(gaps) - 1))] / PERIOD_NS,
         'gap_max_periods': gaps[-1] / PERIOD_NS,
-        'latency_ms': sorted(latencies), 'ticks': len(odom),
+        'latency_ms': sorted(latencies), 'ticks': len(odom), 'sim_cpu_pct': cpu_pct,
         'rss_growth_mb': (rss_end - rss_start) / 1e6}
     print('flood figures: ' + json.dumps(figures))
     return figures
@@ -249,6 +253,12 @@ def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5
 def rss_bytes(pid):
     with open(f'/proc/{pid}/statm') as stream:
         return int(stream.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
+
+
+def cpu_seconds(pid):
+    with open(f'/proc/{pid}/stat') as stream:
+        fields = stream.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')   # utime + stime
 
 
 def ros_tmp(node_process):

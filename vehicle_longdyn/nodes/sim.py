@@ -2,8 +2,9 @@
 
 ``ros2 run vehicle_longdyn sim --ros-args --params-file config/sedan.yaml``
 
-A thin adapter: the four input subscriptions hold the latest valid value, and every publish
-tick (``rate_hz``) advances :class:`~vehicle_longdyn.physics.model.Simulator` by exactly
+A thin adapter: the four inputs hold the latest valid value (taken by the tick itself, so a
+flood cannot delay it: nodes/inputs.py), and every publish tick (``rate_hz``) advances
+:class:`~vehicle_longdyn.physics.model.Simulator` by exactly
 ``physics_rate_hz / rate_hz`` fixed steps and publishes every output with one stamp.
 
 Time
@@ -48,6 +49,7 @@ from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, OUTPUT_QOS, run_node, Throttle
 from vehicle_longdyn.nodes.diagnostics import DiagnosticsPublisher, ERROR, HealthCounters, OK, WARN
 from vehicle_longdyn.nodes.help import NodeHelp
+from vehicle_longdyn.nodes.inputs import PolledInputs
 from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.nodes.parameters import (declare_parameters, runtime_parameter_names,
                                               with_changes)
@@ -119,10 +121,13 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
 
-        self.create_subscription(Float64, 'throttle', self._on_throttle, INPUT_QOS)
-        self.create_subscription(Float64, 'brake', self._on_brake, INPUT_QOS)
-        self.create_subscription(Int8, 'gear', self._on_gear, INPUT_QOS)
-        self.create_subscription(Float64, 'road_grade', self._on_road_grade, INPUT_QOS)
+        # The four inputs are taken by the tick itself, not by the executor (nodes/inputs.py):
+        # a flood on them wakes nobody and cannot delay a tick.
+        self._inputs = PolledInputs(self, ((Float64, 'throttle', self._on_throttle),
+                                           (Float64, 'brake', self._on_brake),
+                                           (Int8, 'gear', self._on_gear),
+                                           (Float64, 'road_grade', self._on_road_grade)),
+                                    INPUT_QOS)
 
         # speed, wheel_speed, tractive_force, slip, engine_speed, odom, the stamped outputs and
         # ~/ground_truth/*, through the sensor model (nodes/sensors.py)
@@ -142,9 +147,8 @@ class SimNode(Node):
         self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = None
         if node_cfg.lockstep:
-            # Created after the input subscriptions: in one executor round the inputs that
-            # arrived with a step are taken first (rclpy serves subscriptions in creation
-            # order, and services after subscriptions).
+            # Every tick first takes the inputs that have arrived: those a controller sent
+            # before its step are the tick's inputs.
             self.create_subscription(Empty, STEP_TOPIC, self._on_step_message, INPUT_QOS)
             self.create_service(Trigger, STEP_SERVICE, self._on_step_service)
         elif node_cfg.publish_clock:
@@ -297,6 +301,7 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def _tick(self) -> None:
+        self._inputs.take()
         previous_tick_ns = self._tick_ns
         self._tick_ns = self._clock_ticks.advance()
         if self._throttle_fresh:
@@ -356,6 +361,7 @@ class SimNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def _health_report(self, elapsed_s: float):
         """The sim's DiagnosticStatus: (level, message, values); docs/interfaces.md."""
+        self._inputs.take()       # inputs_received counts what has arrived, ticks or not
         st = self._settings
         ticks, sim_s = self._ticks, self._sim.time
         rate = (ticks - self._report_ticks) / elapsed_s
@@ -431,6 +437,7 @@ class SimNode(Node):
         return self._config, self._settings, self._sensor_settings
 
     def _on_reset(self, request, response):
+        self._inputs.take()       # what was sent before the reset is cleared with it
         self._sim.reset()
         self._outputs.reset()
         self._reset_inputs()
