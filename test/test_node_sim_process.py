@@ -380,6 +380,22 @@ def test_bad_params_file_exits_2_with_one_line(launch_exe, params_file, content,
     assert len(lines) == 1 and lines[0].startswith('sim: ') and words in lines[0], out
 
 
+@pytest.mark.parametrize('ros_args, words', [
+    (['-p', 'rate_hz'], "'-p rate_hz'"),
+    (['-p', 'rate_hz:=[1,2'], "'-p rate_hz:=[1,2'"),
+    (['-p', ':=3'], "'-p :=3'"),
+])
+def test_malformed_ros_argument_exits_2_with_one_line(launch_exe, ros_args, words):
+    # rcl logs its own "Failed to parse global arguments" line first: kept back, the reason is
+    # in ours (without rcl's source file locations)
+    proc = launch_exe('sim', ros_args=ros_args)
+    assert proc.wait(START_TIMEOUT_S) == 2
+    lines = proc.output().strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith('sim: invalid command line or params file: ') and \
+        words in lines[0] and '.c:' not in lines[0], lines
+
+
 def test_missing_params_file_exits_2(launch_exe, tmp_path):
     proc = launch_exe('sim', params_files=[str(tmp_path / 'nope.yaml')])
     assert proc.wait(START_TIMEOUT_S) == 2

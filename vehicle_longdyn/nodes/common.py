@@ -8,7 +8,10 @@ when a parameter is bad; :func:`run_node` turns that into one line on stderr and
 from __future__ import annotations
 
 import gc
+import os
+import re
 import sys
+import tempfile
 import time
 from typing import Any, Callable, Dict, Optional
 
@@ -76,6 +79,34 @@ def shutting_down(grace_s: float = 0.5) -> bool:
     return True
 
 
+def init_quietly(args: Optional[list]) -> None:
+    """``rclpy.init(args=args)``, keeping back what rcl logs on stderr when it fails.
+
+    rcl logs ``[ERROR] [rcl]: Failed to parse global arguments`` before it returns the error
+    that rclpy raises (with the reason); the caller prints that reason as its one line. What
+    rcl writes on a successful init is passed through.
+    """
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as held:
+        saved = os.dup(2)
+        os.dup2(held.fileno(), 2)
+        try:
+            rclpy.init(args=args)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        text = held.read()
+    if text:
+        os.write(2, text)
+
+
+def rcl_reason(exc: BaseException) -> str:
+    """rcl's error as one line, without its source locations (``, at /.../arguments.c:352``)."""
+    text = re.sub(r',? at \S+\.c:\d+', '', one_line(exc))
+    return text.replace('failed to initialize rcl: ', '')
+
+
 def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
              prog: str = 'node', *, until: Optional[Callable[[Node], Future]] = None,
              exit_status: Callable[[Node], int] = lambda node: 0,
@@ -99,9 +130,10 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
         print(f'{prog}: {one_line(exc)}', file=sys.stderr)
         return 2
     try:
-        rclpy.init(args=args)
+        init_quietly(args)
     except Exception as exc:  # noqa: BLE001 - rcl reports a bad --ros-args/params file here
-        print(f'{prog}: invalid command line or params file: {one_line(exc)}', file=sys.stderr)
+        print(f'{prog}: invalid command line or params file: {rcl_reason(exc)}',
+              file=sys.stderr)
         return 2
     node = None
     status = 0
