@@ -10,12 +10,13 @@ it from outside, as a user's nodes would:
   documented contract says the sim holds (test/node_fuzz.py ``held_after``: drop a non-finite
   value, clamp an out-of-range one, refuse a gear outside 0..n); the diagnostics counters equal
   the oracle's exactly.
-* **a flood** (test/node_fuzz.py ``flood`` in a child process, on all four inputs, values that
-  leave the vehicle as it is): no tick lost (every output stamp on the tick grid, none missing
-  or doubled), every output finite, the sim's memory flat (< 5 MB growth while flooded), the
-  probe's own throttle steps (republished every 10 ms, as a controller does) still reach the
-  tractive force. The rate, gap p99 and latency are printed (``make soak`` floods 60 s at
-  10 kHz: test/soak_inputs.py).
+* **a flood** (test/node_fuzz.py ``flood`` in child processes, on all four inputs, values that
+  leave the vehicle as it is, the sim paced to real time on its own clock): no tick lost
+  (every output stamp on the tick grid, none missing or doubled), every output finite, the
+  sim's memory flat (< 5 MB growth while flooded), the probe's own throttle steps
+  (republished every 10 ms, as a controller does) still reach the tractive force. The rate,
+  gap p99, sim CPU and latency are printed (``make soak`` floods 60 s at 10 kHz:
+  test/soak_inputs.py).
 * **random SetParameters** (names, types, values, arrays, read-only and foreign names, one by one
   and atomically): the node never dies, every refusal has a one-line reason naming the
   parameter, a refused change leaves every value as it was, an accepted one is a valid
@@ -162,9 +163,16 @@ def test_bad_inputs_in_random_order_hold_what_the_contract_says(ros, launch_exe,
 # ---------------------------------------------------------------------------- flood
 def flood_and_measure(ros, launch_exe, params_file, rate_hz, duration_s, steps=5,
                       processes=1):
-    """Flood a 100 Hz sim on the wall clock; return the figures (asserts the invariants)."""
+    """Flood a 100 Hz sim paced to real time; return the figures (asserts the invariants).
+
+    The sim owns time (``publish_clock`` at ``real_time_factor`` 1): every tick is run and
+    published whatever the load, and a machine too loaded to keep the pace shows as a lower
+    rate (printed). Following the wall clock instead, a sim starved for over a second drops
+    that backlog by design (``MAX_BACKLOG_S``), flood or not, and no tick count could be
+    asserted on a loaded machine.
+    """
     params = params_file({'rate_hz': RATE_HZ, 'input_timeout_s': 0.0, 'initial.speed': 15.0,
-                          'initial.gear': 3})
+                          'initial.gear': 3, 'publish_clock': True, 'real_time_factor': 1.0})
     sim = launch_exe('sim', params_files=[SEDAN, params])
     odom, forces = [], []
     ros.node.create_subscription(Odometry, '/odom',
