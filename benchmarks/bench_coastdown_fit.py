@@ -36,12 +36,13 @@ def make_runs(cfg, noise: bool):
         direction = 1 if k % 2 == 0 else -1
         res = simulate(cfg, constant_inputs(DURATION_S, gear=0, road_grade=GRADE * direction),
                        physics_rate_hz=1000.0, output_rate_hz=RATE_HZ)
-        v, w, f = res.speed.copy(), res.wheel_speed.copy(), res.tractive_force.copy()
+        v, w, f = res.speed_m_per_s.copy(), res.wheel_speed_rad_per_s.copy(), \
+            res.tractive_force_n.copy()
         if noise:
             v += rng.normal(0.0, SPEED_SIGMA_M_PER_S, v.size)
             w += rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius_m, w.size)
             f += rng.normal(0.0, FORCE_SIGMA_N, f.size)
-        runs.append(CoastRun(res.time, v, mass_kg=cfg.vehicle.mass_kg, direction=direction,
+        runs.append(CoastRun(res.time_s, v, mass_kg=cfg.vehicle.mass_kg, direction=direction,
                              wheel_speed_rad_per_s=w, tractive_force_n=f,
                              label=f'run {k + 1}'))
     return runs

@@ -26,8 +26,8 @@ def main():
         wall = time.perf_counter()
         res = drive_cycle(config, t, v, params=params)
         wall = time.perf_counter() - wall
-        sim_s = float(res.time[-1])
-        steps = len(res.time) - 1
+        sim_s = float(res.time_s[-1])
+        steps = len(res.time_s) - 1
         rep = res.report
         print(f'{name:<14}{sim_s:>8.0f}{wall:>8.2f}{sim_s / wall:>8.0f}{steps / wall:>14.0f}'
               f'{rep.rms_error_m_per_s * MS_TO_KMH:>10.3f}'

@@ -18,7 +18,8 @@ import tempfile
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-CHANNELS = ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed', 'distance')
+CHANNELS = ('speed_m_per_s', 'wheel_speed_rad_per_s', 'tractive_force_n', 'slip',
+            'engine_speed_rad_per_s', 'distance_m')
 CODE = """
 import sys, numpy as np
 from vehicle_longdyn.io.bags import read_pedal_cycle
@@ -29,7 +30,7 @@ root, duration, target = sys.argv[1], float(sys.argv[2]), sys.argv[3]
 config = load_config(root + '/config/sedan.yaml')
 cycle = read_pedal_cycle(root + '/vehicle_longdyn/data/pedal_cycles/wltc_class3b_sedan',
                          config=config)
-keep = cycle.time <= duration
+keep = cycle.time_s <= duration
 cycle = type(cycle)(*(np.asarray(getattr(cycle, f))[keep] for f in cycle.__dataclass_fields__))
 r = simulate(config, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
 np.save(target, np.vstack([np.asarray(getattr(r, c), dtype=np.float64) for c in %r]

@@ -35,7 +35,7 @@ def random_cycle(duration_s, seed=SEED, hold_s=4.0):
     throttle[brake > 0] = 0.0
     gear = np.ones(n, dtype=int)
     grade = np.clip(np.cumsum(rng.normal(0.0, 0.01, n)), -0.08, 0.08)
-    return PedalCycle(time=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
+    return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
 
 
 def main():
@@ -64,7 +64,8 @@ def main():
     print(f'  load average            {os.getloadavg()[0]:8.2f}     ({os.cpu_count()} cores)')
     print(f'  steps per second        {DURATION_S * 1000.0 / wall:8.3g}')
     print(f'  peak RSS                {peak_mib:8.1f} MiB')
-    print(f'  distance {res.distance[-1] / 1000:.2f} km, max speed {res.speed.max() * 3.6:.1f} '
+    print(f'  distance {res.distance_m[-1] / 1000:.2f} km, max speed '
+          f'{res.speed_m_per_s.max() * 3.6:.1f} '
           f'km/h, max |slip| {np.abs(res.slip).max():.3f}, gears used {sorted(set(res.gear))}')
     if os.environ.get('VEHICLE_LONGDYN_JIT', '1') != '0':
         slice_s = 60.0
@@ -84,7 +85,8 @@ def main():
         jit_wall = time.perf_counter() - t0
         print(f'  pure Python ({slice_s:.0f} s slice) RTF {slice_s / py_wall:6.1f} x, '
               f'JIT speed-up '
-              f'{py_wall / jit_wall:6.0f} x, same final speed: {py_v == jit_res.speed[-1]}')
+              f'{py_wall / jit_wall:6.0f} x, same final speed: '
+              f'{py_v == jit_res.speed_m_per_s[-1]}')
 
 
 if __name__ == '__main__':

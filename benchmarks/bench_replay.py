@@ -37,7 +37,7 @@ from vehicle_longdyn.cli import replay as replay_cli  # noqa: E402
 from vehicle_longdyn.io import bags  # noqa: E402
 from vehicle_longdyn.io.config import load_config, resolve_config_path  # noqa: E402
 from vehicle_longdyn.physics.model import constant_inputs, simulate  # noqa: E402
-from vehicle_longdyn.physics.records import PedalCycle  # noqa: E402
+from vehicle_longdyn.physics.records import OUTPUT_COLUMNS, PedalCycle  # noqa: E402
 
 CONFIG = resolve_config_path('sedan.yaml')
 PHYSICS_HZ = 1000.0
@@ -99,7 +99,7 @@ def random_cycle(duration_s=1800.0, hold_s=2.0):
     throttle[brake > 0] = 0.0
     gear = np.minimum(1 + (np.arange(n) // 30) % 5, 5)
     grade = np.clip(np.cumsum(rng.normal(0.0, 0.01, n)), -0.08, 0.08)
-    return PedalCycle(time=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
+    return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
 
 
 def generated_pedal_bag(workdir, config):
@@ -204,7 +204,7 @@ def main(argv=None):
             pedal_bag, how = generated_pedal_bag(workdir, config)
         cycle = bags.read_pedal_cycle(str(pedal_bag), config=config)
         n_in = sum(len(s.times_ns) for s in bags.read_bag(str(pedal_bag)).values())
-        print(f'pedal bag: {pedal_bag} ({how}); {len(cycle.time)} samples, {n_in} messages, '
+        print(f'pedal bag: {pedal_bag} ({how}); {len(cycle.time_s)} samples, {n_in} messages, '
               f'{cycle.duration_s:.0f} s')
 
         # 1. end to end, as a user runs it (in-process: interpreter start not counted)
@@ -226,7 +226,7 @@ def main(argv=None):
         t1 = time.perf_counter()
         result = simulate(config, cycle, physics_rate_hz=PHYSICS_HZ, output_rate_hz=OUTPUT_HZ)
         wall_sim = time.perf_counter() - t1
-        sim_s = float(result.time[-1])
+        sim_s = float(result.time_s[-1])
         path = os.path.join(workdir, 'result_bag')
         t2 = time.perf_counter()
         counts = bags.write_result_bag(path, result)
@@ -251,9 +251,8 @@ def main(argv=None):
         # 4. rosbags' public Writer.write, one call per message, on the first 20000 samples
         n_cmp = min(len(result), 20000)
         sub = type(result)(**{k: getattr(result, k)[:n_cmp] for k in
-                              ('time', 'speed', 'wheel_speed', 'tractive_force', 'slip',
-                               'engine_speed', 'gear', 'distance', 'acceleration',
-                               'front_wheel_speed', 'rear_wheel_speed')})
+                              OUTPUT_COLUMNS + ('front_wheel_speed_rad_per_s',
+                                                'rear_wheel_speed_rad_per_s')})
         sub_path = os.path.join(workdir, 'sub_fast')
         t3 = time.perf_counter()
         bags.write_result_bag(sub_path, sub, fsync=False)     # like rosbags: no sync

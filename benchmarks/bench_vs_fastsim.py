@@ -364,13 +364,13 @@ def package_energies(config, result, params):
     def demand_side(sim):
         st = sim.state
         e = sim.energy()
-        kin = 0.5 * m * st.speed ** 2 + 0.5 * jf * st.front_wheel_speed ** 2 \
-            + 0.5 * jr * st.rear_wheel_speed ** 2
+        kin = 0.5 * m * st.speed_m_per_s ** 2 + 0.5 * jf * st.front_wheel_speed_rad_per_s ** 2 \
+            + 0.5 * jr * st.rear_wheel_speed_rad_per_s ** 2
         return kin + e['rolling'] + e['aero'], e
 
     prev, _ = demand_side(sim)
     e_pos = 0.0
-    n = len(pedals.time) - 1
+    n = len(pedals.time_s) - 1
     for k in range(n):
         sim.advance(per, pedals.throttle[k], pedals.brake[k], int(pedals.gear[k]),
                     pedals.road_grade[k])
@@ -380,9 +380,9 @@ def package_energies(config, result, params):
             prev = cur
     e = sim.energy()
     st = sim.state
-    if abs(st.speed - result.speed[-1]) > 1e-9:
+    if abs(st.speed_m_per_s - result.speed_m_per_s[-1]) > 1e-9:
         raise RuntimeError('replaying the pedal cycle did not reproduce the driver run')
-    out = {'distance_m': st.distance, 'tractive_pos': e_pos, 'aero': e['aero'],
+    out = {'distance_m': st.distance_m, 'tractive_pos': e_pos, 'aero': e['aero'],
            'rolling': e['rolling'], 'tyre_slip': e['tyre']}
     if e.get('fuel'):
         out['fuel'] = e['fuel']

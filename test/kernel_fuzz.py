@@ -229,7 +229,7 @@ def cycles(draw, n_gears, rate_hz, n_steps):
     time_s = np.array([i / rate_hz for i in starts] + [n_steps / rate_hz])
     rows.append(rows[-1])
     thr, brk, gear, grd = (np.array(c) for c in zip(*rows))
-    return PedalCycle(time=time_s, throttle=thr, brake=brk, gear=gear, road_grade=grd)
+    return PedalCycle(time_s=time_s, throttle=thr, brake=brk, gear=gear, road_grade=grd)
 
 
 # ---- the physics bounds (from the config, by hand) ------------------------------------------
@@ -312,10 +312,10 @@ def stored_energy_level_j(c, res):
     """
     j_wheels = c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
     src = c.engine.inertia_kg_m2 if c.powertrain_type == 'ice' else c.motor.inertia_kg_m2
-    w2 = np.maximum(res.front_wheel_speed ** 2, res.rear_wheel_speed ** 2)
-    level = 0.5 * c.vehicle.mass_kg * res.speed ** 2 + 0.5 * j_wheels * w2 \
+    w2 = np.maximum(res.front_wheel_speed_rad_per_s ** 2, res.rear_wheel_speed_rad_per_s ** 2)
+    level = 0.5 * c.vehicle.mass_kg * res.speed_m_per_s ** 2 + 0.5 * j_wheels * w2 \
         + 0.5 * c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2 * w2 \
-        + 0.5 * src * res.engine_speed ** 2
+        + 0.5 * src * res.engine_speed_rad_per_s ** 2
     return float(level.max())
 
 
@@ -342,33 +342,34 @@ def check_run(c, cycle, rate_hz):
         if isinstance(value, np.ndarray) and value.dtype.kind == 'f':
             bad = np.flatnonzero(~np.isfinite(value))
             if bad.size:
-                raise FuzzFailure(f'{name} not finite at row {bad[0]} (t = {res.time[bad[0]]})')
+                raise FuzzFailure(f'{name} not finite at row {bad[0]} (t = {res.time_s[bad[0]]})')
     for name, value in res.energy.items():
         if not math.isfinite(value):
             raise FuzzFailure(f'energy {name} = {value}')
-    vmax = speed_bound(c, res.time) * (1.0 + 1e-9) + 1e-9
-    over = np.flatnonzero(np.abs(res.speed) > vmax)
+    vmax = speed_bound(c, res.time_s) * (1.0 + 1e-9) + 1e-9
+    over = np.flatnonzero(np.abs(res.speed_m_per_s) > vmax)
     if over.size:
         i = over[0]
-        raise FuzzFailure(f'speed {res.speed[i]:.6g} m/s above the power bound {vmax[i]:.6g} '
-                          f'at t = {res.time[i]:g} s')
+        raise FuzzFailure(f'speed {res.speed_m_per_s[i]:.6g} m/s above the power bound '
+                          f'{vmax[i]:.6g} '
+                          f'at t = {res.time_s[i]:g} s')
     fmax = force_bound(c)
     if fmax is not None:
         # at rest and held, the force that holds the car is the tyres' and the static
         # rolling resistance's (the Karnopp band, at most f0 m g): both count there
-        held = (res.speed == 0.0) & (res.front_wheel_speed == 0.0) & \
-            (res.rear_wheel_speed == 0.0)
+        held = (res.speed_m_per_s == 0.0) & (res.front_wheel_speed_rad_per_s == 0.0) & \
+            (res.rear_wheel_speed_rad_per_s == 0.0)
         fmax = fmax \
             + held * (c.rolling_resistance.f0 * c.vehicle.mass_kg * c.environment.gravity_m_per_s2)
-        over = np.flatnonzero(np.abs(res.tractive_force) > fmax * (1.0 + 1e-9) + 1e-6)
+        over = np.flatnonzero(np.abs(res.tractive_force_n) > fmax * (1.0 + 1e-9) + 1e-6)
         if over.size:
             i = over[0]
-            raise FuzzFailure(f'tyre force {res.tractive_force[i]:.6g} N above the grip '
-                              f'bound {fmax[i]:.6g} N at t = {res.time[i]:g} s')
+            raise FuzzFailure(f'tyre force {res.tractive_force_n[i]:.6g} N above the grip '
+                              f'bound {fmax[i]:.6g} N at t = {res.time_s[i]:g} s')
     resid = energy_residual(res.energy, stored_energy_level_j(c, res))
     if not resid <= ENERGY_TOL:
         raise FuzzFailure(f'energy balance residual {resid:.3g} > {ENERGY_TOL:g}')
-    return len(res.time) - 1
+    return len(res.time_s) - 1
 
 
 def describe(raw):

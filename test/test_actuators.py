@@ -42,7 +42,7 @@ def constant_road_ev(**flat):
 
 
 def step_cycle(t_step, duration, *, throttle=(0.0, 0.0), brake=(0.0, 0.0)):
-    return PedalCycle(time=[0.0, t_step, duration],
+    return PedalCycle(time_s=[0.0, t_step, duration],
                       throttle=[throttle[0], throttle[1], throttle[1]],
                       brake=[brake[0], brake[1], brake[1]], gear=[1, 1, 1],
                       road_grade=[0.0, 0.0, 0.0])
@@ -63,10 +63,10 @@ def response(res, t_step):
 
     The run must last 40 time constants after the step (exp(-40) of the change is left).
     """
-    k0 = np.searchsorted(res.time, t_step - 1e-9)
-    f = res.tractive_force[k0:]
+    k0 = np.searchsorted(res.time_s, t_step - 1e-9)
+    f = res.tractive_force_n[k0:]
     before = f[0]
-    return res.time[k0:], (f - before) / (f[-1] - before), f[-1] - before
+    return res.time_s[k0:], (f - before) / (f[-1] - before), f[-1] - before
 
 
 @pytest.mark.parametrize('rate', [1000.0, 100.0])
@@ -106,7 +106,7 @@ def test_engine_torque_dead_time_and_lag():
             engine__wot_speeds_rpm=[], engine__wot_torques=[], engine__part_throttle='linear',
             engine__friction_k1=0.0, engine__torque_dead_time=dead,
             engine__torque_time_constant=tau)
-    cycle = PedalCycle(time=[0.0, t0, t0 + dead + 40 * tau], throttle=[0.2, 0.6, 0.6],
+    cycle = PedalCycle(time_s=[0.0, t0, t0 + dead + 40 * tau], throttle=[0.2, 0.6, 0.6],
                        brake=[0.0] * 3, gear=[2, 2, 2], road_grade=[0.0] * 3)
     res = simulate(c, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0)
     t, frac, change = response(res, t0)
@@ -124,7 +124,7 @@ def test_brake_step_dead_time_and_lag():
     res = simulate(c, step_cycle(t0, t0 + dead + 40 * tau, brake=(0.0, 0.3)),
                    physics_rate_hz=1000.0, output_rate_hz=1000.0)
     t, frac, change = response(res, t0)
-    assert res.speed[-1] > 5.0                                   # still rolling
+    assert res.speed_m_per_s[-1] > 5.0                                   # still rolling
     moved = np.flatnonzero(np.abs(frac) > EXACT)
     assert abs(t[moved[0]] - 1e-3 - (t0 + dead)) <= 0.5e-3 + 1e-12
     k = np.argmin(np.abs(t - (t0 + dead + tau)))
@@ -149,7 +149,7 @@ def test_brake_torque_rate_limit_is_a_ramp():
     done = np.flatnonzero(np.abs(frac - 1.0) < 1e-12)
     assert abs(t[done[0]] - 1e-3 - (t0 + ramp)) <= 1e-3 + 1e-12   # full at the ramp's end
     # the release ramps down at the same rate
-    cycle = PedalCycle(time=[0.0, 1.0, 3.0], throttle=[0.0] * 3, brake=[0.5, 0.0, 0.0],
+    cycle = PedalCycle(time_s=[0.0, 1.0, 3.0], throttle=[0.0] * 3, brake=[0.5, 0.0, 0.0],
                        gear=[1] * 3, road_grade=[0.0] * 3)
     res = simulate(c, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0)
     t, frac, _ = response(res, 1.0)
@@ -164,7 +164,7 @@ def test_zero_delay_in_the_active_path_gives_the_default_numbers_bit_for_bit():
     t = np.arange(0.0, 60.0, 1.5)
     thr = np.clip(rng.uniform(-0.3, 1.0, t.size), 0.0, 1.0)
     brk = np.where(thr == 0.0, rng.uniform(0.0, 0.8, t.size), 0.0)
-    cycle = PedalCycle(time=t, throttle=thr, brake=brk, gear=np.full(t.size, 1),
+    cycle = PedalCycle(time_s=t, throttle=thr, brake=brk, gear=np.full(t.size, 1),
                        road_grade=np.zeros(t.size))
     for name, group in (('sedan', 'engine'), ('ev', 'motor')):
         base = cfg(name, gearbox__mode='auto')
@@ -172,7 +172,8 @@ def test_zero_delay_in_the_active_path_gives_the_default_numbers_bit_for_bit():
                      **{f'{group}__torque_dead_time': 1e-4, 'brakes__dead_time': 1e-4})
         a = simulate(base, cycle)
         b = simulate(nudged, cycle)
-        for field in ('speed', 'tractive_force', 'engine_speed', 'fuel_g', 'battery_soc'):
+        for field in ('speed_m_per_s', 'tractive_force_n', 'engine_speed_rad_per_s', 'fuel_g',
+                      'battery_soc'):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
         assert a.energy == b.energy
 
@@ -193,14 +194,14 @@ def test_energy_balance_closes_with_actuator_dynamics(name, group, tyre, rate):
     t = np.arange(0.0, 40.0, 0.7)
     thr = np.clip(rng.uniform(-0.4, 1.0, t.size), 0.0, 1.0)
     brk = np.where(thr == 0.0, rng.uniform(0.0, 1.0, t.size), 0.0)
-    cycle = PedalCycle(time=t, throttle=thr, brake=brk, gear=np.full(t.size, 1),
+    cycle = PedalCycle(time_s=t, throttle=thr, brake=brk, gear=np.full(t.size, 1),
                        road_grade=rng.uniform(-0.08, 0.08, t.size))
     c = cfg(name, gearbox__mode='auto', tyre__model=tyre,
             **{f'{group}__torque_dead_time': 0.15, f'{group}__torque_time_constant': 0.4,
                'brakes__dead_time': 0.05, 'brakes__time_constant': 0.1,
                'brakes__torque_rate_limit': 2e4})
     res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=10.0)
-    assert res.speed.max() > 5.0 and np.all(np.isfinite(res.speed))
+    assert res.speed_m_per_s.max() > 5.0 and np.all(np.isfinite(res.speed_m_per_s))
     assert _energy_residual(res.energy) < 1e-7        # the kernel's round-off bound
     if name != 'ev':
         e = res.energy
@@ -216,8 +217,8 @@ def test_simulator_and_simulate_agree_with_actuators_on():
     sim = Simulator(c, 1000.0)
     sim.advance(300, 0.0, 0.0, 1, 0.0)
     sim.advance(700, 0.7, 0.0, 1, 0.0)
-    assert sim.state.speed == res.speed[-1]
-    assert sim.state.tractive_force == res.tractive_force[-1]
+    assert sim.state.speed_m_per_s == res.speed_m_per_s[-1]
+    assert sim.state.tractive_force_n == res.tractive_force_n[-1]
     first = sim.state
     sim.reset()                                  # the actuators start released again
     sim.advance(300, 0.0, 0.0, 1, 0.0)

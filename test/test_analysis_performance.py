@@ -191,7 +191,7 @@ def test_max_grade_holds_speed_in_the_simulator():
                       mode='manual')
     sim = Simulator(sim_cfg, 1000.0)
     sim.advance(2000, 1.0, 0.0, gear, grade)
-    assert abs(sim.state.speed - v) < 1e-6
+    assert abs(sim.state.speed_m_per_s - v) < 1e-6
 
 
 def test_balance_point_on_the_max_grade_is_the_speed():
@@ -303,14 +303,14 @@ def test_driveline_efficiency_recovered_from_a_simulated_test():
                             mode='manual'), 1000.0)
     sim.advance(3000, 1.0, 0.0, gear, grade)
     st = sim.state
-    assert abs(st.acceleration) < 1e-6
+    assert abs(st.acceleration_m_per_s2) < 1e-6
     n, r = config.overall_ratio(gear), 0.3
-    hub = driveline_efficiency(engine_torque_nm=st.engine_torque,
-                               wheel_torque_nm=r * st.tractive_force, overall_ratio=n)
+    hub = driveline_efficiency(engine_torque_nm=st.engine_torque_nm,
+                               wheel_torque_nm=r * st.tractive_force_n, overall_ratio=n)
     assert rel_err(hub.efficiency, 0.9) < 1e-6
     f_rr = 0.02 * 1000.0 * 9.81 * math.cos(math.atan(grade))
-    roller = driveline_efficiency(engine_torque_nm=st.engine_torque,
-                                  wheel_torque_nm=r * (st.tractive_force - f_rr),
+    roller = driveline_efficiency(engine_torque_nm=st.engine_torque_nm,
+                                  wheel_torque_nm=r * (st.tractive_force_n - f_rr),
                                   overall_ratio=n, rolling_resistance_n=f_rr, wheel_radius_m=r)
     assert rel_err(roller.efficiency, 0.9) < 1e-6
     assert roller.efficiency_ignoring_rolling_resistance < 0.88

@@ -124,7 +124,7 @@ def test_repair_of_a_file_cut_inside_a_chunk_reports_the_tail(tmp_path, capsys):
 
 def _cycle(n=3000):
     rng = np.random.default_rng(11)
-    return PedalCycle(time=np.arange(n) / 10.0, throttle=rng.uniform(0, 1, n),
+    return PedalCycle(time_s=np.arange(n) / 10.0, throttle=rng.uniform(0, 1, n),
                       brake=rng.uniform(0, 1, n), gear=rng.integers(0, 6, n),
                       road_grade=rng.uniform(-0.2, 0.2, n))
 
@@ -150,8 +150,8 @@ def test_a_flipped_bit_is_refused_naming_the_chunk_and_repair_drops_it(tmp_path,
     out = capsys.readouterr().out
     assert f'dropped a chunk (CRC mismatch): log time {chunk.start_ns / 1e9:.3f}..' in out
     back = bags.read_pedal_bag(path, start_ns=0)
-    keep = (cycle.time < chunk.start_ns / 1e9) | (cycle.time > chunk.end_ns / 1e9)
-    assert keep.sum() == len(back.time) < len(cycle.time)
+    keep = (cycle.time_s < chunk.start_ns / 1e9) | (cycle.time_s > chunk.end_ns / 1e9)
+    assert keep.sum() == len(back.time_s) < len(cycle.time_s)
     for name in INPUT_COLUMNS:
         assert np.array_equal(getattr(back, name), getattr(cycle, name)[keep]), name
 

@@ -68,13 +68,13 @@ def sim_runs(n_runs, *, tyre='magic_formula', noise=False, seed=7, grade=0.0, ma
         direction = 1 if k % 2 == 0 else -1
         res = simulate(cfg, constant_inputs(duration_s, gear=0, road_grade=grade * direction),
                        physics_rate_hz=1000.0, output_rate_hz=RATE_HZ)
-        v, w, f = res.speed, res.wheel_speed, res.tractive_force
+        v, w, f = res.speed_m_per_s, res.wheel_speed_rad_per_s, res.tractive_force_n
         if noise:
             v = v + rng.normal(0.0, SPEED_SIGMA_M_PER_S, v.size)
             w = w + rng.normal(0.0, SPEED_SIGMA_M_PER_S / cfg.vehicle.wheel_radius_m, w.size)
             f = f + rng.normal(0.0, FORCE_SIGMA_N, f.size)
-        keep = res.speed > 1.0
-        runs.append(CoastRun(res.time[keep], v[keep], mass_kg=cfg.vehicle.mass_kg,
+        keep = res.speed_m_per_s > 1.0
+        runs.append(CoastRun(res.time_s[keep], v[keep], mass_kg=cfg.vehicle.mass_kg,
                              direction=direction,
                              wheel_speed_rad_per_s=w[keep] if with_force else None,
                              tractive_force_n=f[keep] if with_force else None,
@@ -305,15 +305,16 @@ def test_segments_from_gear_and_speed():
             throttle += [th, th]
             gear += [g, g]
             t += dur
-    cycle = PedalCycle(time=times, throttle=throttle, brake=[0.0] * len(times), gear=gear,
+    cycle = PedalCycle(time_s=times, throttle=throttle, brake=[0.0] * len(times), gear=gear,
                        road_grade=[0.0] * len(times))
     res = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=RATE_HZ)
-    segs = find_coast_segments(res.time, res.speed, gear_time_s=res.time, gear=res.gear)
+    segs = find_coast_segments(res.time_s, res.speed_m_per_s, gear_time_s=res.time_s,
+                               gear=res.gear)
     assert len(segs) == 2       # the auto gearbox's shift gaps (gear 0 for 0.3 s) are not runs
     for (i0, i1, _), start in zip(segs, (45.0, 190.0)):
-        assert abs(res.time[i0] - start) < 1.0
+        assert abs(res.time_s[i0] - start) < 1.0
         assert np.all(res.gear[i0:i1] == 0)
-        assert res.speed[i0] > res.speed[i1 - 1] + 10.0
+        assert res.speed_m_per_s[i0] > res.speed_m_per_s[i1 - 1] + 10.0
 
 
 def test_markers_with_gear_keep_only_the_neutral_part():

@@ -49,7 +49,7 @@ def drive_and_coast(cfg, n_runs, coast_s=100.0, drive_s=40.0, coast=True):
             throttle += [th, th if coast else 0.2]
             gear += [g, g]
             t += dur
-    cycle = PedalCycle(time=times, throttle=throttle, brake=[0.0] * len(times), gear=gear,
+    cycle = PedalCycle(time_s=times, throttle=throttle, brake=[0.0] * len(times), gear=gear,
                        road_grade=[0.0] * len(times))
     return simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=10.0)
 
@@ -134,7 +134,7 @@ def test_flags_override_the_metadata(sim_bag, tmp_path):
 def write_speed_only_bag(path, res, *, metadata, namespace='/veh', gear=True):
     with BagWriter(path) as bag:
         bag.write_metadata(metadata, META_TOPIC)
-        for t, v, g in zip(res.time, res.speed, res.gear):
+        for t, v, g in zip(res.time_s, res.speed_m_per_s, res.gear):
             t_ns = int(round(t * 1e9))
             bag.write(f'{namespace}/speed', t_ns, float(v))
             if gear:

@@ -27,11 +27,11 @@ from vehicle_longdyn.physics.params import ParameterError
 
 
 @pytest.mark.parametrize('values, words', [
-    ({'end_speed': 30.0, 'start_speed': 25.0}, ['end_speed', '30', 'start_speed']),
+    ({'end_speed_m_per_s': 30.0, 'start_speed_m_per_s': 25.0}, ['end_speed', '30', 'start_speed']),
     ({'runs': 0}, ['runs = 0 is invalid: allowed >= 1 and <= 1000']),
     ({'grade': 0.5}, ['grade = 0.5 is invalid: allowed >= -0.3 and <= 0.3 rise/run']),
-    ({'shift_speeds': (20.0, 10.0)}, ['shift_speeds', 'increasing']),
-    ({'ambient_air_temperature': -1.0}, ['ambient.air_temperature', '-1']),
+    ({'shift_speeds_m_per_s': (20.0, 10.0)}, ['shift_speeds', 'increasing']),
+    ({'ambient_air_temperature_k': -1.0}, ['ambient.air_temperature', '-1']),
 ])
 def test_bad_settings_name_the_parameter_value_and_range(values, words):
     with pytest.raises(ParameterError) as info:

@@ -53,9 +53,10 @@ def drive(proc, t_s, speed, gear=None):
 
 
 def test_two_runs_accelerate_settle_coast_recover_and_finish():
-    settings = ProcedureSettings(runs=2, start_speed=20.0, end_speed=10.0, speed_margin=1.0,
-                                 grade=0.01, throttle=0.8, shift_speeds=(8.0, 15.0),
-                                 recover_brake=0.4, recover_speed=5.0, settle_time_s=1.0)
+    settings = ProcedureSettings(runs=2, start_speed_m_per_s=20.0, end_speed_m_per_s=10.0,
+                                 speed_margin_m_per_s=1.0,
+                                 grade=0.01, throttle=0.8, shift_speeds_m_per_s=(8.0, 15.0),
+                                 recover_brake=0.4, recover_speed_m_per_s=5.0, settle_time_s=1.0)
     proc = CoastdownProcedure(settings)
     assert proc.phase is Phase.WAIT_SIM
     assert proc.ready(0) == [] and proc.phase is Phase.WAIT_DATA
@@ -117,7 +118,8 @@ def test_slow_vehicle_fails_after_the_accelerate_timeout():
 
 
 def test_watch_only_commands_nothing_and_aborts_on_a_gear():
-    proc = CoastdownProcedure(ProcedureSettings(runs=2, start_speed=20.0, end_speed=15.0,
+    proc = CoastdownProcedure(ProcedureSettings(runs=2, start_speed_m_per_s=20.0,
+                                                end_speed_m_per_s=15.0,
                                                 watch_only=True))
     proc.ready(0)
     assert proc.phase is Phase.WATCH_IDLE

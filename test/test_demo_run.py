@@ -84,9 +84,9 @@ def test_short_demo_run_writes_bag_and_plot(ros_domain, tmp_path):
         # receive-time log stamps (ros2 bag record semantics) may repeat: the acceleration
         # gradient is not what is checked here
         result = read_result_bag(bag)
-    assert result.time[0] < 5.0 and result.time[-1] >= DURATION_S - 0.1
-    assert np.all(np.diff(result.time) >= 0.0)
-    assert np.max(result.speed) * 3.6 > 20.0
+    assert result.time_s[0] < 5.0 and result.time_s[-1] >= DURATION_S - 0.1
+    assert np.all(np.diff(result.time_s) >= 0.0)
+    assert np.max(result.speed_m_per_s) * 3.6 > 20.0
 
     width, height = png_size(plot)
     assert width >= 800 and height >= 600
@@ -96,10 +96,11 @@ def test_short_demo_run_writes_bag_and_plot(ros_domain, tmp_path):
 def test_plot_demo_writes_a_png(tmp_path):
     t = np.linspace(0.0, 30.0, 301)
     speed = np.clip(t - 5.0, 0.0, None) * 0.8
-    result = SimResult(time=t, speed=speed, wheel_speed=speed / 0.3, tractive_force=t * 0.0,
-                       slip=np.full_like(t, 0.01), engine_speed=np.full_like(t, 200.0),
-                       gear=np.where(t < 15.0, 1, 2), distance=np.cumsum(speed) * 0.1,
-                       acceleration=np.gradient(speed, t))
+    result = SimResult(time_s=t, speed_m_per_s=speed, wheel_speed_rad_per_s=speed / 0.3,
+                       tractive_force_n=t * 0.0,
+                       slip=np.full_like(t, 0.01), engine_speed_rad_per_s=np.full_like(t, 200.0),
+                       gear=np.where(t < 15.0, 1, 2), distance_m=np.cumsum(speed) * 0.1,
+                       acceleration_m_per_s2=np.gradient(speed, t))
     path = plot_demo(str(tmp_path / 'p.png'), result, t, speed * 1.01, title='synthetic')
     width, height = png_size(path)
     assert width > 800 and height > 600

@@ -81,14 +81,14 @@ def test_csv_output_and_json_report(tmp_path, capsys, short_cycle):
     printed = capsys.readouterr().out
     assert 'RMS error' in printed and 'trace violations' in printed
     cycle = read_pedal_csv(str(out))
-    assert cycle.time[0] == 0.0 and cycle.duration_s == pytest.approx(40.0)
-    assert np.allclose(np.diff(cycle.time), 0.1)
+    assert cycle.time_s[0] == 0.0 and cycle.duration_s == pytest.approx(40.0)
+    assert np.allclose(np.diff(cycle.time_s), 0.1)
     rep = json.loads(rep_path.read_text())
     assert rep['violation_count'] == 0 and rep['rms_error_km_per_h'] < 1.0
     # the CSV replays to the reported figures
     t, v = load_speed_cycle(short_cycle)
     res = simulate(load_config(resolve_config_path('sedan')), cycle, output_rate_hz=10.0)
-    again = trace_report(t, v, res.time, res.speed)
+    again = trace_report(t, v, res.time_s, res.speed_m_per_s)
     assert again.rms_error_m_per_s == pytest.approx(rep['rms_error_m_per_s'], rel=1e-9)
 
 
@@ -98,7 +98,7 @@ def test_bag_output_refuses_to_overwrite(tmp_path, capsys, short_cycle):
     assert main(args) == 0
     capsys.readouterr()
     cycle = read_pedal_bag(str(out))
-    assert np.allclose(np.diff(cycle.time), 0.1)
+    assert np.allclose(np.diff(cycle.time_s), 0.1)
     assert read_metadata(str(out), '/cycle/metadata')['cycle'] == 'short'
     assert main(args) == 2
     assert 'exists' in one_line_error(capsys)
@@ -113,15 +113,16 @@ def test_result_output_carries_the_energy_channels(tmp_path, capsys, short_cycle
                  '--result', str(res_path), '--json', str(rep_path)]) == 0
     assert f'Result: {res_path} at 100 Hz' in capsys.readouterr().out
     run = read_result_csv(str(res_path))
-    assert np.allclose(np.diff(run.time), 0.01)               # sedan.yaml rate_hz 100
+    assert np.allclose(np.diff(run.time_s), 0.01)               # sedan.yaml rate_hz 100
     # what replay of the written pedal cycle gives, bit for bit
     again = simulate(load_config(resolve_config_path('sedan')), read_pedal_csv(str(out)),
                      output_rate_hz=100.0)
-    assert np.array_equal(run.speed, again.speed) and np.array_equal(run.fuel_g, again.fuel_g)
+    assert np.array_equal(run.speed_m_per_s, again.speed_m_per_s) and np.array_equal(run.fuel_g,
+                                                                                     again.fuel_g)
     # the cumulative fuel is the integral of the fuel rate (trapezoids at 100 Hz) and the
     # reported cycle figure
     integral = float(np.sum(0.5 * (run.fuel_rate_g_per_s[1:] + run.fuel_rate_g_per_s[:-1])
-                            * np.diff(run.time)))
+                            * np.diff(run.time_s)))
     assert run.fuel_g[-1] == pytest.approx(integral, rel=0.01)
     cycle_row = json.loads(rep_path.read_text())['consumption'][0]
     assert cycle_row['fuel_g'] == pytest.approx(run.fuel_g[-1], rel=1e-12)
@@ -137,14 +138,14 @@ def test_shipped_pedal_bag_replays_within_the_goal(name):
     config = load_config(resolve_config_path('sedan'))
     pedals = read_pedal_bag(path, config=config)
     t, v = load_speed_cycle(name)
-    assert np.allclose(np.diff(pedals.time), 0.1)
+    assert np.allclose(np.diff(pedals.time_s), 0.1)
     assert pedals.duration_s == pytest.approx(t[-1] - t[0])
     assert not np.any((pedals.throttle > 0) & (pedals.brake > 0))
     meta = read_metadata(path, '/cycle/metadata')
     assert meta['cycle'] == name and meta['params'] == 'sedan.yaml'
     res = simulate(config, pedals, physics_rate_hz=meta['physics_rate_hz'],
                    output_rate_hz=10.0)
-    rep = trace_report(t, v, res.time, res.speed)
+    rep = trace_report(t, v, res.time_s, res.speed_m_per_s)
     assert rep.rms_error_m_per_s == pytest.approx(meta['rms_error_m_per_s'], rel=1e-6)
     assert rep.violation_count == meta['violation_count']
     assert rep.rms_error_m_per_s < 1.0 / 3.6

@@ -68,12 +68,12 @@ def test_no_brake_chatter_on_nedc(nedc):
     decelerations = _runs(np.diff(v) < 0.0)
     brake = res.pedals.brake > 0.0
     starts = np.flatnonzero(np.diff(np.concatenate(([0], brake.astype(np.int8)))) == 1)
-    moving_starts = starts[res.speed[starts] > 0.0]     # not the hold at the start
+    moving_starts = starts[res.speed_m_per_s[starts] > 0.0]     # not the hold at the start
     assert moving_starts.size <= decelerations
     # and the pedal never flips throttle -> brake -> throttle within 0.5 s
     pedal = np.where(res.pedals.brake > 0, -1, np.where(res.pedals.throttle > 0, 1, 0))
     changes = np.flatnonzero(np.diff(pedal[pedal != 0]) != 0)
-    times = res.time[pedal != 0][changes + 1]
+    times = res.time_s[pedal != 0][changes + 1]
     assert np.all(np.diff(times) > 0.5)
 
 
@@ -83,24 +83,24 @@ def test_gear_strategy(sedan, nedc):
     n_max = sedan.n_gears
     assert gears.min() == 0 and gears.max() == n_max
     # standstill: neutral with the brake held
-    still = (np.interp(res.time, t, v) == 0.0) & (res.speed == 0.0)
-    still &= np.interp(res.time + 1.0, t, v) == 0.0
+    still = (np.interp(res.time_s, t, v) == 0.0) & (res.speed_m_per_s == 0.0)
+    still &= np.interp(res.time_s + 1.0, t, v) == 0.0
     assert np.all(gears[still] == 0) and np.all(res.pedals.brake[still] > 0.0)
     # every launch from neutral is in first gear
-    launches = np.flatnonzero((gears[:-1] == 0) & (gears[1:] > 0) & (res.speed[1:] < 1.0))
+    launches = np.flatnonzero((gears[:-1] == 0) & (gears[1:] > 0) & (res.speed_m_per_s[1:] < 1.0))
     assert launches.size >= 10 and np.all(gears[launches + 1] == 1)
     # the engine never over-revs, and there are no more shifts than the cycle needs
-    assert res.engine_speed.max() * RAD_PER_S_TO_RPM <= sedan.engine.max_rpm
+    assert res.engine_speed_rad_per_s.max() * RAD_PER_S_TO_RPM <= sedan.engine.max_rpm
     assert np.count_nonzero(np.diff(gears)) < 200
 
 
 def test_pedal_cycle_replays_to_the_same_run(sedan, wltc_300):
     _, _, res = wltc_300
     pedals = res.pedals
-    assert np.allclose(np.diff(pedals.time), 0.1)
+    assert np.allclose(np.diff(pedals.time_s), 0.1)
     out = simulate(sedan, pedals, physics_rate_hz=1000.0, output_rate_hz=10.0)
-    assert out.speed.shape == res.speed.shape
-    np.testing.assert_allclose(out.speed, res.speed, rtol=0.0, atol=1e-9)
+    assert out.speed_m_per_s.shape == res.speed_m_per_s.shape
+    np.testing.assert_allclose(out.speed_m_per_s, res.speed_m_per_s, rtol=0.0, atol=1e-9)
 
 
 def test_auto_gearbox_gets_drive_only(sedan):
@@ -125,8 +125,8 @@ def test_where_the_vehicle_cannot_follow_the_reason_is_full_throttle():
     for viol in res.report.violations:
         assert viol.worst_excess_m_per_s < 0.0                # too slow
         assert limit_reason(res, viol.start_s, viol.end_s) == 'full throttle'
-    sel = (res.time >= res.report.violations[0].start_s) & \
-        (res.time <= res.report.violations[0].end_s)
+    sel = (res.time_s >= res.report.violations[0].start_s) & \
+        (res.time_s <= res.report.violations[0].end_s)
     assert np.all(res.pedals.brake[sel] == 0.0)
 
 
@@ -138,7 +138,7 @@ def test_cycle_time_origin_does_not_matter(sedan):
     # the same run up to rounding of the shifted sample times
     np.testing.assert_allclose(a.pedals.throttle, b.pedals.throttle, rtol=0.0, atol=1e-9)
     np.testing.assert_array_equal(a.pedals.gear, b.pedals.gear)
-    np.testing.assert_allclose(a.speed, b.speed, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(a.speed_m_per_s, b.speed_m_per_s, rtol=0.0, atol=1e-9)
     assert a.report.violation_count == b.report.violation_count == 0
 
 

@@ -31,7 +31,7 @@ def random_pedals(seed, duration_s=300.0, hold_s=2.0, gear=1):
     brake = np.where(rng.uniform(size=n) < 0.2, rng.uniform(0.05, 0.6, n), 0.0)
     throttle[brake > 0] = 0.0
     grade = np.clip(np.cumsum(rng.normal(0.0, 0.01, n)), -0.06, 0.06)
-    return PedalCycle(time=t, throttle=throttle, brake=brake, gear=np.full(n, gear),
+    return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=np.full(n, gear),
                       road_grade=grade)
 
 
@@ -91,7 +91,7 @@ def steady_third_gear(**flat):
             'engine.idle_fuel_g_per_s': 0.0, 'electrical.aux_power_w': 0.0}
     base.update(flat)
     cfg = config_from_flat(base, load_config(config_path('sedan.yaml')))
-    pedals = PedalCycle(time=[0.0, 20.0], throttle=[0.3, 0.3], brake=[0.0, 0.0],
+    pedals = PedalCycle(time_s=[0.0, 20.0], throttle=[0.3, 0.3], brake=[0.0, 0.0],
                         gear=[3, 3], road_grade=[0.0, 0.0])
     return cfg, pedals
 
@@ -120,23 +120,23 @@ def test_willans_line_through_the_simulator():
     st = sim.state
     lhv = FUELS['petrol'].lhv_j_per_kg
     # (work + T_f x engine angle + P_0 t) / (e LHV): the closed form of the line
-    oracle = (sim.energy()['source'] + tf * st.engine_angle + p0 * 20.0) / (e * lhv) * 1e3
+    oracle = (sim.energy()['source'] + tf * st.engine_angle_rad + p0 * 20.0) / (e * lhv) * 1e3
     assert st.fuel_g == pytest.approx(oracle, rel=1e-9)
 
 
 def test_empty_battery_gives_no_drive_torque_and_full_battery_no_regeneration():
     empty = ev(**{'battery.soc_min': 0.1, 'battery.initial_soc': 0.1,
                   'electrical.aux_power_w': 0.0})
-    res = simulate(empty, PedalCycle(time=[0.0, 5.0], throttle=[1.0, 1.0],
+    res = simulate(empty, PedalCycle(time_s=[0.0, 5.0], throttle=[1.0, 1.0],
                                      brake=[0.0, 0.0], gear=[1, 1], road_grade=[0.0, 0.0]))
-    assert res.speed.max() < 1e-6                 # nothing to drive with
+    assert res.speed_m_per_s.max() < 1e-6                 # nothing to drive with
     full = ev(**{'battery.soc_max': 0.9, 'battery.initial_soc': 0.9, 'initial.speed': 20.0,
                  'initial.gear': 1, 'electrical.aux_power_w': 0.0,
                  'motor.loss_c_w': 0.0, 'motor.loss_ki_w_per_rad_per_s': 0.0,
                  'motor.loss_kw_w_per_rad2_per_s2': 0.0})
-    res = simulate(full, PedalCycle(time=[0.0, 8.0], throttle=[0.0, 0.0], brake=[0.4, 0.4],
+    res = simulate(full, PedalCycle(time_s=[0.0, 8.0], throttle=[0.0, 0.0], brake=[0.4, 0.4],
                                     gear=[1, 1], road_grade=[0.0, 0.0]))
-    assert res.speed[-1] < 0.5 < res.speed[0]
+    assert res.speed_m_per_s[-1] < 0.5 < res.speed_m_per_s[0]
     assert res.energy['regen'] == 0.0             # a full battery takes nothing
     assert res.battery_soc[-1] == pytest.approx(0.9, abs=1e-12)
 
@@ -144,13 +144,13 @@ def test_empty_battery_gives_no_drive_torque_and_full_battery_no_regeneration():
 def test_discharge_current_limit_caps_battery_power():
     i_max, r = 120.0, 0.08
     cfg = ev(**{'battery.max_discharge_current_a': i_max})
-    res = simulate(cfg, PedalCycle(time=[0.0, 10.0], throttle=[1.0, 1.0], brake=[0.0, 0.0],
+    res = simulate(cfg, PedalCycle(time_s=[0.0, 10.0], throttle=[1.0, 1.0], brake=[0.0, 0.0],
                                    gear=[1, 1], road_grade=[0.0, 0.0]))
-    free = simulate(ev(), PedalCycle(time=[0.0, 10.0], throttle=[1.0, 1.0],
+    free = simulate(ev(), PedalCycle(time_s=[0.0, 10.0], throttle=[1.0, 1.0],
                                      brake=[0.0, 0.0], gear=[1, 1], road_grade=[0.0, 0.0]))
     v_max = max(cfg.battery.ocv_v)
     assert res.battery_power_w.max() <= v_max * i_max - i_max ** 2 * r + 1e-6
-    assert res.speed[-1] < 0.8 * free.speed[-1]
+    assert res.speed_m_per_s[-1] < 0.8 * free.speed_m_per_s[-1]
 
 
 def test_target_coefficients_give_f0_f1_f2_on_a_level_road():

@@ -49,13 +49,13 @@ def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
     c = cfg(**{'brakes.max_torque': 60000.0, 'initial.speed': 30.0})
     v, t = c.vehicle, c.tyre
     m, g, h, wb = v.mass_kg, c.environment.gravity_m_per_s2, v.cg_height_m, v.wheelbase_m
-    cyc = PedalCycle(time=[0.0, 5.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
+    cyc = PedalCycle(time_s=[0.0, 5.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
                      road_grade=[0.0, 0.0])
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
-    k = int(np.argmin(np.abs(res.speed - 20.0)))
-    assert np.all(res.front_wheel_speed[k - 5:k + 5] == 0.0)          # both axles locked
-    assert np.all(res.rear_wheel_speed[k - 5:k + 5] == 0.0)
-    speed = res.speed[k]
+    k = int(np.argmin(np.abs(res.speed_m_per_s - 20.0)))
+    assert np.all(res.front_wheel_speed_rad_per_s[k - 5:k + 5] == 0.0)          # both axles locked
+    assert np.all(res.rear_wheel_speed_rad_per_s[k - 5:k + 5] == 0.0)
+    speed = res.speed_m_per_s[k]
     road = (c.rolling_resistance.f0 + c.rolling_resistance.f1_s_per_m * speed) * m * g \
         + c.aero_coefficient * speed ** 2
 
@@ -64,7 +64,7 @@ def test_locked_wheel_stop_decelerates_as_the_sliding_tyres_say(rate):
         rear = m * g - front
         return m * decel + 2 * mf(t, -1.0, front / 2) + 2 * mf(t, -1.0, rear / 2) - road
     decel = brentq(balance, 1.0, 15.0, xtol=1e-12)
-    assert abs(-res.acceleration[k] - decel) / decel < 2e-3     # load transfer lags a step
+    assert abs(-res.acceleration_m_per_s2[k] - decel) / decel < 2e-3    # load transfer lags a step
 
 
 def _adhesion_grade_by_hand(c, speed=0.0):
@@ -117,7 +117,7 @@ def test_adhesion_limited_gradeability_in_the_simulator(axle):
         for throttle in throttles:
             sim = Simulator(c)
             sim.advance(3000, throttle, 0.0, 1, grade)       # 3 s
-            gains.append(sim.state.speed - v0)
+            gains.append(sim.state.speed_m_per_s - v0)
         return max(gains)
     assert best_gain(0.97 * limit) > 0.0
     assert best_gain(1.03 * limit) < 0.0
@@ -130,19 +130,19 @@ def test_full_throttle_launch_on_ice_creeps_or_rolls_back_as_the_closed_form_say
     v, t = c.vehicle, c.tyre
     m, g = v.mass_kg, c.environment.gravity_m_per_s2
     theta = math.atan(grade)
-    cyc = PedalCycle(time=[0.0, 1.0, 1.5, 8.0], throttle=[0.0, 0.0, 1.0, 1.0],
+    cyc = PedalCycle(time_s=[0.0, 1.0, 1.5, 8.0], throttle=[0.0, 0.0, 1.0, 1.0],
                      brake=[1.0, 1.0, 0.0, 0.0], gear=[0, 1, 1, 1], road_grade=[grade] * 4)
     res = simulate(c, cyc, output_rate_hz=100.0)
-    k = np.flatnonzero(res.time >= 6.0)[0]
+    k = np.flatnonzero(res.time_s >= 6.0)[0]
     assert res.slip[k] > 0.9                                    # the front wheels spin
     # closed form: spinning tyres (S ~ 1) push with 2 F(1, Fz_f / 2) against the grade and the
     # rolling resistance (which opposes the motion, so its sign follows the speed)
-    front = res.front_normal_load[k]
+    front = res.front_normal_load_n[k]
     push = 2 * mf(t, res.slip[k], front / 2, mu)
-    sgn = math.copysign(1.0, res.speed[k])
+    sgn = math.copysign(1.0, res.speed_m_per_s[k])
     a = (push - m * g * (math.sin(theta) + sgn * c.rolling_resistance.f0 * math.cos(theta))) / m
-    assert res.acceleration[k] == pytest.approx(a, rel=0.02, abs=2e-3)
-    assert (res.speed[-1] > 0.0) == (a > 0.0)                  # creeps up or rolls back
+    assert res.acceleration_m_per_s2[k] == pytest.approx(a, rel=0.02, abs=2e-3)
+    assert (res.speed_m_per_s[-1] > 0.0) == (a > 0.0)                  # creeps up or rolls back
 
 
 @pytest.mark.parametrize('throttle, brake', [(1.0, 0.0), (0.0, 0.6)])
@@ -152,15 +152,15 @@ def test_dynamic_load_transfer_while_accelerating_and_braking(throttle, brake):
     m, g = v.mass_kg, c.environment.gravity_m_per_s2
     sim = Simulator(c)
     sim.advance(300, throttle, brake, 2, 0.0)
-    a_prev = sim.state.acceleration
+    a_prev = sim.state.acceleration_m_per_s2
     sim.advance(1, throttle, brake, 2, 0.0)
     st = sim.state
     transfer = m * a_prev * v.cg_height_m / v.wheelbase_m                # m a h / L
     assert abs(transfer) > 0.04 * m * g                               # a real transfer
-    assert st.front_normal_load == pytest.approx(m * g * v.front_axle_load_fraction - transfer,
-                                                 rel=1e-9)
-    assert st.rear_normal_load == pytest.approx(m * g * (1 - v.front_axle_load_fraction)
-                                                + transfer, rel=1e-9)
+    assert st.front_normal_load_n == pytest.approx(m * g * v.front_axle_load_fraction - transfer,
+                                                   rel=1e-9)
+    assert st.rear_normal_load_n == pytest.approx(m * g * (1 - v.front_axle_load_fraction)
+                                                  + transfer, rel=1e-9)
 
 
 def test_a_tyre_load_beyond_the_coefficients_range_is_refused_at_load_time():
@@ -193,18 +193,18 @@ def test_shipped_cycles_show_clean_low_speed_slip_consistent_with_the_force(cycl
     res = simulate(c, pedals, output_rate_hz=100.0)
     n = c.vehicle.tyres_per_axle[0]                 # front-wheel drive: the published axle
     assert np.array_equal(res.slip, res.front_slip)
-    slow = res.speed < 2.0                          # launches and stops
+    slow = res.speed_m_per_s < 2.0                          # launches and stops
     assert np.max(np.abs(res.slip[slow])) < 0.05
-    peak = np.array([n * mf_peak(t, fz / n) for fz in res.front_normal_load])
+    peak = np.array([n * mf_peak(t, fz / n) for fz in res.front_normal_load_n])
     high = np.abs(res.slip) > 0.2
-    assert np.all(np.abs(res.front_tyre_force[high]) >= 0.95 * peak[high])
-    rest = res.speed == 0.0
+    assert np.all(np.abs(res.front_tyre_force_n[high]) >= 0.95 * peak[high])
+    rest = res.speed_m_per_s == 0.0
     assert np.all(res.slip[rest] == 0.0)
     # the published slip and force agree, F = n F(S, Fz / n), above the regularisation speed
-    moving = res.speed > 0.5
+    moving = res.speed_m_per_s > 0.5
     expected = np.array([n * mf(t, s, fz / n) for s, fz in
-                         zip(res.front_slip[moving], res.front_normal_load[moving])])
-    force = res.front_tyre_force[moving]
+                         zip(res.front_slip[moving], res.front_normal_load_n[moving])])
+    force = res.front_tyre_force_n[moving]
     assert np.all(np.abs(force - expected) <= 0.01 * np.maximum(np.abs(force), 100.0))
 
 
@@ -212,14 +212,14 @@ def test_shipped_cycles_show_clean_low_speed_slip_consistent_with_the_force(cycl
 def test_the_stop_sample_reports_no_slip_and_the_holding_force(rate):
     c = cfg(**{'initial.speed': 10.0})
     grade = 0.1
-    cyc = PedalCycle(time=[0.0, 10.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
+    cyc = PedalCycle(time_s=[0.0, 10.0], throttle=[0.0, 0.0], brake=[1.0, 1.0], gear=[0, 0],
                      road_grade=[grade, grade])
     res = simulate(c, cyc, physics_rate_hz=rate, output_rate_hz=rate)
-    k = np.flatnonzero(res.speed == 0.0)[0]           # the sample where it stops
+    k = np.flatnonzero(res.speed_m_per_s == 0.0)[0]           # the sample where it stops
     assert res.slip[k] == 0.0 and res.front_slip[k] == 0.0 and res.rear_slip[k] == 0.0
     hold = c.vehicle.mass_kg * c.environment.gravity_m_per_s2 * math.sin(math.atan(grade))
-    assert res.tractive_force[k] == pytest.approx(hold, rel=1e-9)  # the brakes hold m g sin
-    assert np.all(np.diff(res.distance) >= 0.0)
+    assert res.tractive_force_n[k] == pytest.approx(hold, rel=1e-9)  # the brakes hold m g sin
+    assert np.all(np.diff(res.distance_m) >= 0.0)
 
 
 # ---- 3. the rev limiter and the minimum physics rate -----------------------------------------
@@ -231,8 +231,8 @@ def test_the_engine_never_passes_max_rpm_by_more_than_half_a_percent(rate, tyre,
     res = simulate(c, constant_inputs(10.0, throttle=1.0, gear=1), physics_rate_hz=rate,
                    output_rate_hz=rate)
     w_max = c.engine.max_rpm * 2 * math.pi / 60
-    assert res.engine_speed.max() <= 1.005 * w_max
-    assert res.engine_speed.max() >= 0.995 * w_max            # it does reach the limiter
+    assert res.engine_speed_rad_per_s.max() <= 1.005 * w_max
+    assert res.engine_speed_rad_per_s.max() >= 0.995 * w_max            # it does reach the limiter
 
 
 @pytest.mark.parametrize('rate', [99.0, 10.0, 2.0, 0.0, -5.0, math.nan, math.inf])
@@ -267,7 +267,7 @@ def test_simulator_advance_refuses_bad_inputs_and_keeps_its_state(args, fragment
     assert fragment in str(info.value) and '\n' not in str(info.value)
     assert sim.state == before
     sim.advance(10, 0.5, 0.0, 1, 0.0)
-    assert np.isfinite(sim.state.speed)
+    assert np.isfinite(sim.state.speed_m_per_s)
 
 
 def test_simulate_refuses_a_bad_duration_and_output_rate():
@@ -297,8 +297,8 @@ def test_constant_efficiency_on_the_fixed_throttle_car_matches_the_closed_form(e
                          max_rpm=c.engine.max_rpm)
     for gear, end in enumerate(ends[:-1], start=1):
         k = int(np.flatnonzero(res.gear == gear)[-1])
-        assert abs(res.speed[k] - end[1]) / end[1] < 2e-3, (eta, gear)
-        assert abs(res.time[k] - end[0]) / end[0] < 5e-3, (eta, gear)
+        assert abs(res.speed_m_per_s[k] - end[1]) / end[1] < 2e-3, (eta, gear)
+        assert abs(res.time_s[k] - end[0]) / end[0] < 5e-3, (eta, gear)
 
 
 def _loss_torque_at_wheels(c, gear, t_source, w_wheel):
@@ -311,7 +311,7 @@ def _loss_torque_at_wheels(c, gear, t_source, w_wheel):
                           'engine.map_torques': [t_source] * 4}, c)
     sim = Simulator(c)
     sim.advance(1, 1.0, 0.0, gear, 0.0)
-    w_mid = 0.5 * (w_wheel + sim.state.wheel_speed)
+    w_mid = 0.5 * (w_wheel + sim.state.wheel_speed_rad_per_s)
     return sim.energy()['driveline'] / (w_mid * sim.dt)
 
 

@@ -13,9 +13,9 @@ import pytest
 
 from vehicle_longdyn.io import bags
 from vehicle_longdyn.io.bags import schemas
-from vehicle_longdyn.interfaces import (ENERGY_CHANNELS, FLOAT64, INPUT_TOPICS, INT8,
-                                        JOINT_NAMES, JOINT_STATE, ODOMETRY, RESULT_BAG_TOPICS,
-                                        STRING)
+from vehicle_longdyn.interfaces import (channel_for, ENERGY_CHANNELS, FLOAT64, INPUT_TOPICS,
+                                        INT8, JOINT_NAMES, JOINT_STATE, ODOMETRY,
+                                        RESULT_BAG_TOPICS, STRING)
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import load_config, resolve_config_path
 from vehicle_longdyn.physics.records import INPUT_COLUMNS, OUTPUT_COLUMNS, PedalCycle, SimResult
@@ -24,17 +24,17 @@ from vehicle_longdyn.physics.records import INPUT_COLUMNS, OUTPUT_COLUMNS, Pedal
 def make_cycle(n=300, seed=5):
     rng = np.random.default_rng(seed)
     time = np.round(np.cumsum(rng.uniform(0.001, 0.2, n)) - 0.001, 6)
-    return PedalCycle(time=time, throttle=rng.uniform(0, 1, n), brake=rng.uniform(0, 1, n),
+    return PedalCycle(time_s=time, throttle=rng.uniform(0, 1, n), brake=rng.uniform(0, 1, n),
                       gear=rng.integers(0, 6, n), road_grade=rng.uniform(-0.3, 0.3, n))
 
 
 def make_result(n=500, seed=6, energy=True):
     rng = np.random.default_rng(seed)
     cols = {name: rng.normal(size=n) for name in OUTPUT_COLUMNS}
-    cols['time'] = np.round(np.arange(n) * 0.01, 9)
+    cols['time_s'] = np.round(np.arange(n) * 0.01, 9)
     cols['gear'] = rng.integers(0, 6, n)
-    cols['front_wheel_speed'] = rng.normal(size=n)
-    cols['rear_wheel_speed'] = rng.normal(size=n)
+    cols['front_wheel_speed_rad_per_s'] = rng.normal(size=n)
+    cols['rear_wheel_speed_rad_per_s'] = rng.normal(size=n)
     if energy:
         cols.update((name, rng.uniform(0.0, 2.0, n)) for name in ENERGY_CHANNELS)
     return SimResult(**cols)
@@ -74,24 +74,24 @@ def test_pedal_bag_round_trip_rosbags_and_mcap(tmp_path):
     cycle = make_cycle()
     path = str(tmp_path / 'pedal')
     counts = bags.write_pedal_bag(path, cycle, start_ns=1_700_000_000 * 10**9)
-    assert counts == {'/' + k: len(cycle.time) for k in INPUT_TOPICS}
+    assert counts == {'/' + k: len(cycle.time_s) for k in INPUT_TOPICS}
     assert os.path.isfile(os.path.join(path, 'metadata.yaml'))
 
     back = bags.read_pedal_bag(path, start_ns=1_700_000_000 * 10**9)
     for name in INPUT_COLUMNS:
         assert np.array_equal(getattr(back, name), getattr(cycle, name)), name
     shifted = bags.read_pedal_bag(path)  # time from the first message
-    assert shifted.time[0] == 0.0
-    assert np.allclose(shifted.time, cycle.time - cycle.time[0], rtol=0, atol=1e-9)
+    assert shifted.time_s[0] == 0.0
+    assert np.allclose(shifted.time_s, cycle.time_s - cycle.time_s[0], rtol=0, atol=1e-9)
 
     decoded, stats = read_with_mcap(path)
     assert set(decoded) == {'/throttle', '/brake', '/gear', '/road_grade'}
     for key, msgtype in INPUT_TOPICS.items():
         schema, times, msgs = decoded['/' + key]
         assert schema == msgtype
-        assert stats['/' + key] == len(msgs) == len(cycle.time)
+        assert stats['/' + key] == len(msgs) == len(cycle.time_s)
         assert_monotonic(times)
-        expected_ns = 1_700_000_000 * 10**9 + np.rint(cycle.time * 1e9).astype(np.int64)
+        expected_ns = 1_700_000_000 * 10**9 + np.rint(cycle.time_s * 1e9).astype(np.int64)
         assert np.array_equal(np.asarray(times), expected_ns)
         values = np.array([m.data for m in msgs])
         assert np.array_equal(values, getattr(cycle, key)), key
@@ -130,12 +130,12 @@ def test_result_bag_round_trip_rosbags_and_mcap(tmp_path):
 
     back = bags.read_result_bag(path)
     for name in OUTPUT_COLUMNS:
-        if name == 'time':
-            assert np.max(np.abs(back.time - result.time)) <= 0.5e-9
+        if name == 'time_s':
+            assert np.max(np.abs(back.time_s - result.time_s)) <= 0.5e-9
         else:
             assert np.array_equal(getattr(back, name), getattr(result, name)), name
-    assert np.array_equal(back.front_wheel_speed, result.front_wheel_speed)
-    assert np.array_equal(back.rear_wheel_speed, result.rear_wheel_speed)
+    assert np.array_equal(back.front_wheel_speed_rad_per_s, result.front_wheel_speed_rad_per_s)
+    assert np.array_equal(back.rear_wheel_speed_rad_per_s, result.rear_wheel_speed_rad_per_s)
     for name in ENERGY_CHANNELS:
         assert np.array_equal(back[name], result[name]), name
 
@@ -156,25 +156,25 @@ def test_result_bag_round_trip_rosbags_and_mcap(tmp_path):
     for key in ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed',
                 'acceleration'):
         values = np.array([m.data for m in decoded['/' + key][2]])
-        assert np.array_equal(values, getattr(result, key)), key
+        assert np.array_equal(values, getattr(result, channel_for(key))), key
     gears = [m.data for m in decoded['/current_gear'][2]]
     assert gears == result.gear.tolist()
     _, odom_times, odoms = decoded['/odom']
-    for t_ns, msg, dist, speed in zip(odom_times, odoms, result.distance, result.speed):
+    for t_ns, msg, dist, speed in zip(odom_times, odoms, result.distance_m, result.speed_m_per_s):
         assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t_ns
         assert msg.header.frame_id == 'odom' and msg.child_frame_id == 'base_link'
         assert msg.pose.pose.position.x == dist and msg.twist.twist.linear.x == speed
         assert msg.pose.pose.orientation.w == 1.0
     _, js_times, states = decoded['/joint_states']
     assert all(list(m.name) == list(JOINT_NAMES) for m in states)
-    assert [m.velocity[0] for m in states] == result.front_wheel_speed.tolist()
-    assert [m.velocity[2] for m in states] == result.engine_speed.tolist()
+    assert [m.velocity[0] for m in states] == result.front_wheel_speed_rad_per_s.tolist()
+    assert [m.velocity[2] for m in states] == result.engine_speed_rad_per_s.tolist()
     assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t
                for m, t in zip(states, js_times))
     # positions are the trapezoidal integral of the speeds
-    dt = np.diff(result.time)
-    front = np.concatenate([[0], np.cumsum(0.5 * (result.front_wheel_speed[1:]
-                                                  + result.front_wheel_speed[:-1]) * dt)])
+    dt = np.diff(result.time_s)
+    w_front = result.front_wheel_speed_rad_per_s
+    front = np.concatenate([[0], np.cumsum(0.5 * (w_front[1:] + w_front[:-1]) * dt)])
     assert np.allclose([m.position[0] for m in states], front, rtol=0, atol=1e-12)
     meta = json.loads(decoded['/replay/metadata'][2][0].data)
     assert meta == {'params': 'sedan.yaml'}
@@ -260,7 +260,7 @@ def test_independent_pedal_topics_are_held_on_the_union_of_times(tmp_path):
         bag.write('/car/gear', t0 + 3 * s, 2, INT8)
         bag.write('/other', t0 - s, 'ignored')
     cycle = bags.read_pedal_bag(path, namespace='car')
-    assert cycle.time.tolist() == [0.0, 0.5, 1.0, 2.0, 3.0]
+    assert cycle.time_s.tolist() == [0.0, 0.5, 1.0, 2.0, 3.0]
     assert cycle.throttle.tolist() == [0.2, 0.2, 0.6, 0.6, 0.0]
     assert cycle.gear.tolist() == [0, 1, 1, 1, 2]          # 0 before the first gear message
     assert cycle.brake.tolist() == [0.0, 0.0, 0.0, 0.3, 0.3]
@@ -283,7 +283,7 @@ def test_missing_pedal_topic_needs_a_default(tmp_path):
         bags.read_pedal_bag(path)
     cycle = bags.read_pedal_bag(path, defaults={'road_grade': 0.02})
     assert cycle.road_grade.tolist() == [0.02] * 3
-    assert cycle.time.tolist() == [0.0, 0.1, 0.2]
+    assert cycle.time_s.tolist() == [0.0, 0.1, 0.2]
     info = bags.bag_info(path)
     assert info.topics == {'/road_grade': (FLOAT64, 0), '/throttle': (FLOAT64, 3),
                            '/brake': (FLOAT64, 3), '/gear': (INT8, 3)}
@@ -293,7 +293,7 @@ def test_missing_pedal_topic_needs_a_default(tmp_path):
 def test_manual_gear_is_checked_against_the_config(tmp_path):
     cfg = load_config(resolve_config_path('sedan.yaml'))
     n = len(cfg.gearbox.ratios)
-    cycle = PedalCycle(time=[0.0, 1.0], throttle=[0, 0], brake=[0, 0], gear=[1, n + 1],
+    cycle = PedalCycle(time_s=[0.0, 1.0], throttle=[0, 0], brake=[0, 0], gear=[1, n + 1],
                        road_grade=[0, 0])
     path = str(tmp_path / 'g')
     bags.write_pedal_bag(path, cycle)
@@ -395,7 +395,7 @@ def test_truncated_bag_is_read_as_far_as_it_is_complete(good_bag):
     full = make_cycle(n=3000)
     cycle, line = one_warning(bags.read_pedal_bag, good_bag, start_ns=0)
     assert line.startswith(good_bag + ': ') and 'not closed cleanly' in line
-    n = len(cycle.time)
+    n = len(cycle.time_s)
     assert 1000 < n < 3000
     for name in INPUT_COLUMNS:
         assert np.array_equal(getattr(cycle, name), getattr(full, name)[:n]), name
@@ -529,11 +529,11 @@ def test_is_bag_path(tmp_path):
 
 def test_time_quantisation_is_exact_for_nanosecond_decimal_times(tmp_path):
     time = np.array([0.0, 0.1, 0.3, 1.000000001, 1800.123456789])
-    cycle = PedalCycle(time=time, throttle=[0] * 5, brake=[0] * 5, gear=[1] * 5,
+    cycle = PedalCycle(time_s=time, throttle=[0] * 5, brake=[0] * 5, gear=[1] * 5,
                        road_grade=[0] * 5)
     path = str(tmp_path / 'q')
     bags.write_pedal_bag(path, cycle)
-    assert bags.read_pedal_bag(path).time.tolist() == time.tolist()
+    assert bags.read_pedal_bag(path).time_s.tolist() == time.tolist()
 
 
 # -- the fast read paths agree with rosbags ------------------------------------------------------

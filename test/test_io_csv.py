@@ -22,14 +22,14 @@ def sedan():
 def make_cycle(n=50, seed=3):
     rng = np.random.default_rng(seed)
     time = np.round(np.cumsum(rng.uniform(0.01, 0.5, n)), 9)
-    return PedalCycle(time=time, throttle=rng.uniform(0, 1, n), brake=rng.uniform(0, 1, n),
+    return PedalCycle(time_s=time, throttle=rng.uniform(0, 1, n), brake=rng.uniform(0, 1, n),
                       gear=rng.integers(0, 6, n), road_grade=rng.uniform(-0.2, 0.2, n))
 
 
 def make_result(n=40, seed=4):
     rng = np.random.default_rng(seed)
     cols = {name: rng.normal(size=n) for name in OUTPUT_COLUMNS}
-    cols['time'] = np.arange(n) / 100.0          # k / rate, as the simulator's times
+    cols['time_s'] = np.arange(n) / 100.0          # k / rate, as the simulator's times
     cols['gear'] = rng.integers(0, 6, n)
     return SimResult(**cols)
 
@@ -91,7 +91,7 @@ def test_reader_accepts_any_column_order_comments_blank_lines_and_float_gears(tm
                  '1.0,0,0,0.5,0.01,x\n\n2,1.5,0,1,0,y\n')
     cycle = read_pedal_csv(path)
     assert cycle.gear.tolist() == [1, 2]
-    assert cycle.time.tolist() == [0.0, 1.5]
+    assert cycle.time_s.tolist() == [0.0, 1.5]
     assert cycle.throttle.tolist() == [0.5, 1.0]
 
 
@@ -176,21 +176,21 @@ def test_write_into_missing_directory_is_an_error(tmp_path):
 
 def test_times_are_written_as_exact_decimals(tmp_path):
     result = make_result(n=3)
-    noisy = SimResult(**{**result.columns(), 'time': np.array([0.0, 0.1 + 0.2, 1999 * 0.01])})
-    assert noisy.time[2] == 19.990000000000002          # the float noise of k * dt
+    noisy = SimResult(**{**result.columns(), 'time_s': np.array([0.0, 0.1 + 0.2, 1999 * 0.01])})
+    assert noisy.time_s[2] == 19.990000000000002          # the float noise of k * dt
     path = str(tmp_path / 'r.csv')
     write_result_csv(path, noisy)
     with open(path) as stream:
         times = [line.split(',')[0] for line in stream.read().splitlines()[1:]]
     assert times == ['0.0', '0.3', '19.99']
-    assert read_result_csv(path).time.tolist() == [0.0, 0.3, 19.99]
-    cycle = PedalCycle(time=[0.0, 1e-9, 2.5, 123456.000000001], throttle=[0] * 4,
+    assert read_result_csv(path).time_s.tolist() == [0.0, 0.3, 19.99]
+    cycle = PedalCycle(time_s=[0.0, 1e-9, 2.5, 123456.000000001], throttle=[0] * 4,
                        brake=[0] * 4, gear=[1] * 4, road_grade=[0] * 4)
     write_pedal_csv(path, cycle)
     with open(path) as stream:
         assert [line.split(',')[0] for line in stream.read().splitlines()[1:]] == \
             ['0.0', '0.000000001', '2.5', '123456.000000001']
-    assert read_pedal_csv(path).time.tolist() == [0.0, 1e-9, 2.5, 123456.000000001]
+    assert read_pedal_csv(path).time_s.tolist() == [0.0, 1e-9, 2.5, 123456.000000001]
 
 
 def _old_header_file(tmp_path, columns, data, name):
@@ -221,7 +221,7 @@ def test_old_column_names_are_read_with_one_deprecation_line(tmp_path):
         warnings.simplefilter('always')
         cycle = read_pedal_csv(pedal)
     assert len(caught) == 1 and 'time -> time_s' in str(caught[0].message)
-    assert cycle.time.tolist() == [0.0, 2.5] and cycle.gear.tolist() == [1, 0]
+    assert cycle.time_s.tolist() == [0.0, 2.5] and cycle.gear.tolist() == [1, 0]
 
 
 def test_new_names_read_without_a_warning_and_both_names_are_refused(tmp_path):

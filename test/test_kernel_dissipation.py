@@ -54,14 +54,15 @@ def test_dry_driveline_drag_decelerates_uniformly_and_stops_without_reversing(ra
     r, m, v0 = c.vehicle.wheel_radius_m, c.vehicle.mass_kg, 10.0
     decel = drag_nm / (r * m)                    # D / (r m_eq), m_eq = m (no inertia)
     res = coast(c, rate)
-    assert np.all(res.speed >= 0.0) and np.all(np.diff(res.speed) <= 0.0)
+    assert np.all(res.speed_m_per_s >= 0.0) and np.all(np.diff(res.speed_m_per_s) <= 0.0)
     t_stop = v0 / decel
-    moving = res.time < t_stop - 1.5 / rate
-    np.testing.assert_allclose(res.speed[moving], v0 - decel * res.time[moving], rtol=1e-9,
+    moving = res.time_s < t_stop - 1.5 / rate
+    np.testing.assert_allclose(res.speed_m_per_s[moving], v0 - decel * res.time_s[moving],
+                               rtol=1e-9,
                                atol=1e-9)
-    assert np.all(res.speed[res.time >= t_stop + 1.0 / rate] == 0.0)
+    assert np.all(res.speed_m_per_s[res.time_s >= t_stop + 1.0 / rate] == 0.0)
     # what the drag dissipated is the kinetic energy lost, booked as driveline loss
-    lost = 0.5 * m * (v0 ** 2 - res.speed[-1] ** 2)
+    lost = 0.5 * m * (v0 ** 2 - res.speed_m_per_s[-1] ** 2)
     assert res.energy['driveline'] + res.energy['stop'] == pytest.approx(lost, rel=1e-9)
     assert energy_residual(res.energy) < 1e-9 * 0.5 * m * v0 ** 2
 
@@ -73,9 +74,9 @@ def test_viscous_driveline_drag_is_implicit(rate):
     r, m, v0, dt = c.vehicle.wheel_radius_m, c.vehicle.mass_kg, 10.0, 1.0 / rate
     res = coast(c, rate, seconds=0.05)
     factor = 1.0 / (1.0 + dt * k / (r * r * m))  # implicit Euler of m v' = -K v / r^2
-    expected = v0 * factor ** np.arange(len(res.time))
-    np.testing.assert_allclose(res.speed, expected, rtol=1e-9)
-    assert np.all(res.speed > 0.0)
+    expected = v0 * factor ** np.arange(len(res.time_s))
+    np.testing.assert_allclose(res.speed_m_per_s, expected, rtol=1e-9)
+    assert np.all(res.speed_m_per_s > 0.0)
     assert energy_residual(res.energy) < 1e-9 * 0.5 * m * v0 ** 2
 
 
@@ -84,8 +85,8 @@ def test_viscous_drag_converges_to_the_exponential():
     c = cfg('ev', **BARE_EV, **{'driveline.other_viscous_coefficient': k})
     r, m = c.vehicle.wheel_radius_m, c.vehicle.mass_kg
     res = coast(c, 100000.0, seconds=0.02)
-    exact = 10.0 * np.exp(-k * res.time / (r * r * m))
-    assert np.max(np.abs(res.speed - exact)) < 2e-3 * 10.0
+    exact = 10.0 * np.exp(-k * res.time_s / (r * r * m))
+    assert np.max(np.abs(res.speed_m_per_s - exact)) < 2e-3 * 10.0
 
 
 @pytest.mark.parametrize('tyre', ('rigid', 'magic_formula'))
@@ -97,14 +98,14 @@ def test_engine_braking_on_a_light_car_stops_it_and_never_rolls_it_back(tyre, ra
                         'initial.speed': 10.0, 'initial.gear': 1, 'engine.idle_rpm': 0.0,
                         'engine.launch_rpm': 0.0, 'engine.fuel_model': 'none'})
     res = coast(c, rate, seconds=2.0)
-    assert np.all(np.isfinite(res.speed)) and np.all(res.speed >= 0.0)
-    assert np.all(np.diff(res.speed) <= 1e-12)
+    assert np.all(np.isfinite(res.speed_m_per_s)) and np.all(res.speed_m_per_s >= 0.0)
+    assert np.all(np.diff(res.speed_m_per_s) <= 1e-12)
     if tyre == 'rigid':
-        assert res.speed[-1] == 0.0
+        assert res.speed_m_per_s[-1] == 0.0
     else:
         # the engine holds nothing at rest (no static motoring torque): the road spins the
         # wheels up again and the car creeps to rest on the regularised slip
-        assert res.speed[-1] < 0.2
+        assert res.speed_m_per_s[-1] < 0.2
     scale = 0.5 * c.vehicle.mass_kg * 10.0 ** 2 + abs(res.energy['source'])
     assert energy_residual(res.energy) < 1e-9 * scale
 
@@ -126,12 +127,12 @@ def test_a_torque_step_never_pushes_a_tyre_past_its_peak(rate, mass):
     for throttle, brake in ((1.0, 0.0), (0.0, 1.0)):
         res = simulate(c, constant_inputs(1.0, throttle=throttle, brake=brake, gear=1),
                        physics_rate_hz=rate, output_rate_hz=rate)
-        peak_f = np.array([_mf_peak_n(c.tyre, fz, n_f) for fz in res.front_normal_load])
-        peak_r = np.array([_mf_peak_n(c.tyre, fz, n_r) for fz in res.rear_normal_load])
-        moving = res.speed > 0.0
-        assert np.all(np.abs(res.front_tyre_force[moving]) <= peak_f[moving] * (1 + 1e-9))
-        assert np.all(np.abs(res.rear_tyre_force[moving]) <= peak_r[moving] * (1 + 1e-9))
-        assert np.all(np.isfinite(res.speed))
+        peak_f = np.array([_mf_peak_n(c.tyre, fz, n_f) for fz in res.front_normal_load_n])
+        peak_r = np.array([_mf_peak_n(c.tyre, fz, n_r) for fz in res.rear_normal_load_n])
+        moving = res.speed_m_per_s > 0.0
+        assert np.all(np.abs(res.front_tyre_force_n[moving]) <= peak_f[moving] * (1 + 1e-9))
+        assert np.all(np.abs(res.rear_tyre_force_n[moving]) <= peak_r[moving] * (1 + 1e-9))
+        assert np.all(np.isfinite(res.speed_m_per_s))
 
 
 def test_brush_tyre_at_the_smallest_friction_gives_finite_forces():
@@ -146,7 +147,7 @@ def test_brush_tyre_at_the_smallest_friction_gives_finite_forces():
                         'road.friction_scale': 0.01, 'initial.speed': 10.0, 'initial.gear': 2})
     res = simulate(c, constant_inputs(2.0, throttle=1.0, gear=2), physics_rate_hz=1000.0,
                    output_rate_hz=100.0)
-    assert np.all(np.isfinite(res.speed)) and np.all(np.isfinite(res.tractive_force))
+    assert np.all(np.isfinite(res.speed_m_per_s)) and np.all(np.isfinite(res.tractive_force_n))
 
 
 @pytest.mark.parametrize('speeds', [(1000.0, 1000.5, 6000.0), (0.0, 1e-281, 6000.0)])
@@ -164,4 +165,4 @@ def test_a_step_of_exactly_one_rpm_in_the_full_load_table_runs():
                         'engine.wot_torques': [-1e5, 1e5, 160.0], 'engine.fuel_model': 'none'})
     res = simulate(c, constant_inputs(2.0, throttle=1.0, gear=1), physics_rate_hz=1000.0,
                    output_rate_hz=100.0)
-    assert np.all(np.isfinite(res.speed)) and res.speed[-1] > 0.0
+    assert np.all(np.isfinite(res.speed_m_per_s)) and res.speed_m_per_s[-1] > 0.0

@@ -90,10 +90,10 @@ def test_an_axle_never_carries_more_than_the_weight():
     for _ in range(200):
         sim.advance(5, 1.0, 0.0, 1, 0.0)
         s = sim.state
-        assert 0.0 <= s.front_normal_load <= weight and 0.0 <= s.rear_normal_load <= weight
-        assert s.front_normal_load + s.rear_normal_load == pytest.approx(weight, rel=1e-12)
-        assert math.isfinite(s.speed) and math.isfinite(s.tractive_force)
-    assert s.speed > 0.0 and s.front_normal_load == 0.0     # the front axle lifted
+        assert 0.0 <= s.front_normal_load_n <= weight and 0.0 <= s.rear_normal_load_n <= weight
+        assert s.front_normal_load_n + s.rear_normal_load_n == pytest.approx(weight, rel=1e-12)
+        assert math.isfinite(s.speed_m_per_s) and math.isfinite(s.tractive_force_n)
+    assert s.speed_m_per_s > 0.0 and s.front_normal_load_n == 0.0     # the front axle lifted
 
 
 @settings(max_examples=5, derandomize=True, **KF.FUZZ_SETTINGS)

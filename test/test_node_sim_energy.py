@@ -79,7 +79,7 @@ def test_electric_car_publishes_battery_power_and_soc(ros):
     config, states = offline('ev.yaml')
     assert series['/battery_power'] == [s.battery_power_w for s in states]
     assert series['/battery_soc'] == [s.battery_soc for s in states]
-    assert series['/speed'] == [s.speed for s in states]
+    assert series['/speed'] == [s.speed_m_per_s for s in states]
     assert series['/fuel_rate'] == [0.0] * TICKS, 'an electric car burns no fuel'
     assert float(values['fuel_g']) == 0.0 and float(values['fuel_l']) == 0.0
     # diagnostic values are text with 6 significant digits

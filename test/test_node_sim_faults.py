@@ -119,8 +119,8 @@ def test_clock_stop_resume_and_jumps_skip_no_physics_step(ros, launch_exe, param
     for k, msg in enumerate(odom.messages):
         if k:
             twin.advance(steps, 0.0, 0.0, 0, 0.0)
-        assert close(msg.twist.twist.linear.x, twin.state.speed), k
-        assert close(msg.pose.pose.position.x, twin.state.distance), k
+        assert close(msg.twist.twist.linear.x, twin.state.speed_m_per_s), k
+        assert close(msg.pose.pose.position.x, twin.state.distance_m), k
 
 
 PUBLISHER = """

@@ -122,9 +122,9 @@ class Lockstep:
             self.twin.advance(self.steps, h['throttle'], h['brake'], h['gear'], h['road_grade'])
             got, want = self.odom.messages[-1], self.twin.state
             assert finite_state(got)
-            assert close(got.twist.twist.linear.x, want.speed), (got.twist.twist.linear.x,
-                                                                 want.speed)
-            assert close(got.pose.pose.position.x, want.distance)
+            assert close(got.twist.twist.linear.x, want.speed_m_per_s), (got.twist.twist.linear.x,
+                                                                         want.speed_m_per_s)
+            assert close(got.pose.pose.position.x, want.distance_m)
 
 
 def test_bad_inputs_in_random_order_hold_what_the_contract_says(ros, launch_exe, params_file,

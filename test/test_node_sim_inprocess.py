@@ -146,7 +146,7 @@ def test_clock_jitter_never_skips_or_doubles_a_tick(ros):
     stamps = [stamp_ns(m) for m in odom.messages]
     assert stamps == [t0_ms * 1_000_000 + k * PERIOD_NS for k in range(len(stamps))]
     assert len(stamps) == round(offsets_ms[-1] / 10) + 1
-    assert sim._sim.time == pytest.approx((len(stamps) - 1) * 0.01, abs=1e-12)
+    assert sim._sim.time_s == pytest.approx((len(stamps) - 1) * 0.01, abs=1e-12)
 
 
 def test_catch_up_is_bounded_per_callback_and_completes(ros):
@@ -183,7 +183,7 @@ def test_clock_far_ahead_reanchors_without_skipping_physics(ros):
         ros.spin_for(0.1)
     stamps = [stamp_ns(m) // 1_000_000 for m in odom.messages]
     assert stamps == [1000, 1010, 9000, 9010]
-    assert sim._ticks == 3 and sim._sim.time == pytest.approx(0.03, abs=1e-12)
+    assert sim._ticks == 3 and sim._sim.time_s == pytest.approx(0.03, abs=1e-12)
 
 
 def test_publish_clock_fast_mode_inputs_and_reset(ros):
@@ -205,7 +205,7 @@ def test_publish_clock_fast_mode_inputs_and_reset(ros):
     assert speed.last.data == 0.0 and gear.last.data == 1
     throttle.publish(Float64(data=1.0))
     assert ros.spin_until(lambda: speed.last.data > 5.0, 60.0)
-    assert sim._sim.time > 1.0
+    assert sim._sim.time_s > 1.0
     client = ros.node.create_client(Trigger, '/sim/reset')
     assert ros.call(client, Trigger.Request()).success
     assert ros.spin_until(lambda: speed.last.data == 0.0, 30.0)

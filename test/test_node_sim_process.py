@@ -135,25 +135,27 @@ def test_throttle_step_matches_offline_physics(ros, launch_exe, params_file):
     assert ticks == list(range(ticks[0], ticks[-1] + 1)), 'odom ticks are not contiguous'
     n = ticks[-1]
     rest = offline(cfg, n, steps, lambda k: (0.0, 0.0, 1, 0.0))
-    k_step = next(k for k in ticks if not close(odom[k].twist.twist.linear.x, rest[k].speed)
-                  or not close(odom[k].pose.pose.position.x, rest[k].distance))
+    k_step = next(k for k in ticks
+                  if not close(odom[k].twist.twist.linear.x, rest[k].speed_m_per_s)
+                  or not close(odom[k].pose.pose.position.x, rest[k].distance_m))
     assert k_step > ticks[0], 'the step must come after the first received tick'
     ref = offline(cfg, n, steps, lambda k: (0.6 if k >= k_step else 0.0, 0.0, 1, 0.0))
-    assert ref[n].speed > 2.0, 'the throttle step accelerates the car'
+    assert ref[n].speed_m_per_s > 2.0, 'the throttle step accelerates the car'
     for k in ticks:
-        assert close(odom[k].twist.twist.linear.x, ref[k].speed), k
-        assert close(odom[k].pose.pose.position.x, ref[k].distance), k
+        assert close(odom[k].twist.twist.linear.x, ref[k].speed_m_per_s), k
+        assert close(odom[k].pose.pose.position.x, ref[k].distance_m), k
     for m in session.joints.messages:
         k = stamp_ns(m) // period_ns
         assert list(m.name) == ['front_wheel_joint', 'rear_wheel_joint', 'engine_joint']
-        assert close(m.velocity[0], ref[k].front_wheel_speed)
-        assert close(m.velocity[1], ref[k].rear_wheel_speed)
-        assert close(m.velocity[2], ref[k].engine_speed)
-        assert close(m.position[0], ref[k].front_wheel_angle)
+        assert close(m.velocity[0], ref[k].front_wheel_speed_rad_per_s)
+        assert close(m.velocity[1], ref[k].rear_wheel_speed_rad_per_s)
+        assert close(m.velocity[2], ref[k].engine_speed_rad_per_s)
+        assert close(m.position[0], ref[k].front_wheel_angle_rad)
     # The unstamped scalars: every stream is one contiguous run of the offline trajectory.
-    for rec, field in ((session.speed, 'speed'), (session.wheel_speed, 'wheel_speed'),
-                       (session.force, 'tractive_force'), (session.slip, 'slip'),
-                       (session.engine, 'engine_speed')):
+    for rec, field in ((session.speed, 'speed_m_per_s'),
+                       (session.wheel_speed, 'wheel_speed_rad_per_s'),
+                       (session.force, 'tractive_force_n'), (session.slip, 'slip'),
+                       (session.engine, 'engine_speed_rad_per_s')):
         values = [m.data for m in rec.messages]
         reference = [getattr(s, field) for s in ref]
         assert match_offset(values, reference) is not None, field
@@ -267,10 +269,10 @@ def test_nan_and_out_of_range_inputs(ros, launch_exe, params_file):
     n = max(odom)
     rest = offline(cfg, n, steps, lambda k: (0.0, 0.0, 1, 0.0))
     k_step = next(k for k in sorted(odom) if not close(odom[k].twist.twist.linear.x,
-                                                       rest[k].speed))
+                                                       rest[k].speed_m_per_s))
     ref = offline(cfg, n, steps, lambda k: (1.0 if k >= k_step else 0.0, 0.0, 1, 0.0))
     for k, m in odom.items():
-        assert close(m.twist.twist.linear.x, ref[k].speed), k
+        assert close(m.twist.twist.linear.x, ref[k].speed_m_per_s), k
     for rec in session.all[2:7]:
         assert all(math.isfinite(m.data) for m in rec.messages)
     assert all(m.data == 1 for m in session.gear.messages)

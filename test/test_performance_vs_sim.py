@@ -63,12 +63,13 @@ def sim_0_100(config, report):
     sim = Simulator(manual(config), PHYSICS_RATE_HZ)
     shift_w = [s.engine_speed_before_rad_per_s for s in report.shift_points]
     gear = 1
-    while sim.time < 120.0:
+    while sim.time_s < 120.0:
         sim.advance(1, 1.0, 0.0, gear, 0.0)
         st = sim.state
-        if st.speed >= SPEED_100_KMH:
-            return st.time, st.distance
-        if gear < config.n_gears and st.gear == gear and st.engine_speed >= shift_w[gear - 1]:
+        if st.speed_m_per_s >= SPEED_100_KMH:
+            return st.time_s, st.distance_m
+        if gear < config.n_gears and st.gear == gear and st.engine_speed_rad_per_s >= shift_w[gear
+                                                                                              - 1]:
             gear += 1
     raise AssertionError('the simulator did not reach 100 km/h within 120 s')
 
@@ -77,11 +78,11 @@ def sim_kinematic_top(config, gear, v_kin):
     """WOT in ``gear`` from half its top speed until the rev limiter starts."""
     sim = Simulator(manual(config, speed_m_per_s=0.5 * v_kin, gear=gear), PHYSICS_RATE_HZ)
     w_lim = LIMITER_START * max_source_speed_rad_per_s(config)
-    while sim.time < 200.0:
+    while sim.time_s < 200.0:
         sim.advance(1, 1.0, 0.0, gear, 0.0)
         st = sim.state
-        if st.engine_speed >= w_lim:
-            return st.speed, st.slip
+        if st.engine_speed_rad_per_s >= w_lim:
+            return st.speed_m_per_s, st.slip
     raise AssertionError(f'gear {gear}: the engine never reached its speed limit')
 
 
@@ -90,8 +91,8 @@ def sim_balance(config, gear, v_start):
     sim = Simulator(manual(config, speed_m_per_s=v_start, gear=gear), PHYSICS_RATE_HZ)
     sim.advance(int(200.0 * PHYSICS_RATE_HZ), 1.0, 0.0, gear, 0.0)
     st = sim.state
-    assert abs(st.acceleration) < 1e-3, 'not settled'
-    return st.speed
+    assert abs(st.acceleration_m_per_s2) < 1e-3, 'not settled'
+    return st.speed_m_per_s
 
 
 @pytest.mark.parametrize('name', SHIPPED + TEXTBOOK)
@@ -141,7 +142,7 @@ def test_adhesion_limited_grade_is_bracketed_by_the_simulator():
         for throttle in np.linspace(0.3, 1.0, 36):
             sim = Simulator(sim_cfg, PHYSICS_RATE_HZ)
             sim.advance(3000, throttle, 0.0, 1, grade)    # 3 s
-            gains.append(sim.state.speed - v0)
+            gains.append(sim.state.speed_m_per_s - v0)
         return max(gains)
     assert best_speed_gain(0.95 * best.max_grade) > 0.0
     assert best_speed_gain(1.05 * best.max_grade) < 0.0

@@ -198,10 +198,11 @@ def test_constant_power_matches_closed_form():
     res = simulate(c, constant_inputs(15.0, throttle=1.0, gear=1), physics_rate_hz=1000.0,
                    output_rate_hz=1000.0)
     v_target = 100 / 3.6
-    k = int(np.searchsorted(res.speed, v_target))
-    frac = (v_target - res.speed[k - 1]) / (res.speed[k] - res.speed[k - 1])
-    t_sim = res.time[k - 1] + frac * (res.time[k] - res.time[k - 1])
-    s_sim = res.distance[k - 1] + frac * (res.distance[k] - res.distance[k - 1])
+    k = int(np.searchsorted(res.speed_m_per_s, v_target))
+    frac = (v_target - res.speed_m_per_s[k - 1]) \
+        / (res.speed_m_per_s[k] - res.speed_m_per_s[k - 1])
+    t_sim = res.time_s[k - 1] + frac * (res.time_s[k] - res.time_s[k - 1])
+    s_sim = res.distance_m[k - 1] + frac * (res.distance_m[k] - res.distance_m[k - 1])
     t_cf, s_cf = cpp_time_distance(v_target, mass=1000.0, power=60000.0,
                                    f0=c.road_load_f0_n, c=c.aero_coefficient)
     # the motor is torque-limited below 0.2 m/s (a few ms), and explicit resistances: 0.2 %
@@ -221,8 +222,8 @@ def test_constant_torque_gear_ends_match_closed_form():
         t_end, v_end = end[0], end[1]
         k = int(np.flatnonzero(res.gear == gear)[-1])
         # the auto box upshifts at 0.999 max rpm (the limiter's fade band): 0.1 % early
-        assert rel_err(res.speed[k], v_end) < 2e-3, gear
-        assert rel_err(res.time[k], t_end) < 5e-3, gear
+        assert rel_err(res.speed_m_per_s[k], v_end) < 2e-3, gear
+        assert rel_err(res.time_s[k], t_end) < 5e-3, gear
 
 
 def test_fixed_throttle_matches_independent_ode_solution():
@@ -243,7 +244,8 @@ def test_fixed_throttle_matches_independent_ode_solution():
     for rate in STEP_RATES_HZ:
         res = simulate(c, constant_inputs(20.0, throttle=0.6, gear=3), physics_rate_hz=rate,
                        output_rate_hz=10.0)
-        err = np.max(np.abs(res.speed - ref.sol(res.time)[0])) / np.max(res.speed)
+        err = np.max(np.abs(res.speed_m_per_s - ref.sol(res.time_s)[0])) \
+            / np.max(res.speed_m_per_s)
         assert err < (2e-4 if rate == 1000.0 else 2e-3), (rate, err)   # first-order in dt
 
 
@@ -257,11 +259,11 @@ def test_neutral_coast_down_follows_tan_law(tyre):
     m_eq = m + i_rot / r ** 2
     e, f = c.road_load_f0_n / m_eq, c.aero_coefficient / m_eq
     res = simulate(c, constant_inputs(60.0, gear=0), output_rate_hz=10.0)
-    v_tan = np.sqrt(e / f) * np.tan(np.arctan(30.0 * np.sqrt(f / e)) - np.sqrt(e * f) * res.time)
+    v_tan = np.sqrt(e / f) * np.tan(np.arctan(30.0 * np.sqrt(f / e)) - np.sqrt(e * f) * res.time_s)
     # tan law (3.158-3.167); with the slip tyre, rolling resistance acts at the ground and
     # the wheels slip a little: 0.3 % of the initial speed
     tol = 1e-3 if tyre == 'rigid' else 3e-3
-    assert np.max(np.abs(res.speed - v_tan)) / 30.0 < tol
+    assert np.max(np.abs(res.speed_m_per_s - v_tan)) / 30.0 < tol
 
 
 def test_driveline_efficiency_in_both_flow_directions():
@@ -279,7 +281,7 @@ def test_driveline_efficiency_in_both_flow_directions():
         te = source_torque_nm(c, throttle, w_e)
         tw = c.gear_efficiency(2) * n * te if te > 0 else n * te / c.driveline.efficiency_reverse
         expected = (tw / r - road_load_n(c, 15.0)) / m_eq           # (3.195-3.199)
-        assert rel_err(sim.state.acceleration, expected) < 1e-3, throttle
+        assert rel_err(sim.state.acceleration_m_per_s2, expected) < 1e-3, throttle
 
 
 def test_shift_interrupts_drive_while_resistances_act():
@@ -288,14 +290,15 @@ def test_shift_interrupts_drive_while_resistances_act():
     in_gear = res.gear > 0
     first_shift = np.flatnonzero(np.diff(in_gear.astype(int)) == -1)[0] + 1
     end = first_shift + np.flatnonzero(in_gear[first_shift:])[0]
-    duration = res.time[end] - res.time[first_shift]
+    duration = res.time_s[end] - res.time_s[first_shift]
     assert abs(duration - c.shift_time_s(1, 2)) <= 2e-3
     k = first_shift + 5
     m_eq = c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
                                 + c.wheels.rear_axle_inertia_kg_m2
                                 + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2) \
         / c.vehicle.wheel_radius_m ** 2
-    assert rel_err(res.acceleration[k], -road_load_n(c, res.speed[k]) / m_eq) < 1e-2
+    assert rel_err(res.acceleration_m_per_s2[k],
+                   -road_load_n(c, res.speed_m_per_s[k]) / m_eq) < 1e-2
 
 
 def test_equivalent_mass_is_largest_in_first_gear():
@@ -315,8 +318,8 @@ def test_equivalent_mass_is_largest_in_first_gear():
         te = source_torque_nm(c, 0.0, n * 12.0 / r)
         force = (n * te / c.driveline.efficiency_reverse - 0.3 * c.brakes.max_torque_nm) / r \
             - road_load_n(c, 12.0)
-        assert rel_err(sim.state.acceleration, force / m_eq) < 1e-3, gear
-        m_sim.append(force / sim.state.acceleration)      # the mass the simulator moved
+        assert rel_err(sim.state.acceleration_m_per_s2, force / m_eq) < 1e-3, gear
+        m_sim.append(force / sim.state.acceleration_m_per_s2)      # the mass the simulator moved
     assert m_sim[0] > m_sim[1] > m_sim[2]
 
 
@@ -328,8 +331,8 @@ def test_load_transfer_static_grade_and_acceleration():
     sim.advance(10, 0.0, 1.0, 0, 0.2)
     th = math.atan(0.2)
     expected = m * g * (math.cos(th) * ff - math.sin(th) * h / L)
-    assert rel_err(sim.state.front_normal_load, expected) < 1e-9
-    assert rel_err(sim.state.front_normal_load + sim.state.rear_normal_load,
+    assert rel_err(sim.state.front_normal_load_n, expected) < 1e-9
+    assert rel_err(sim.state.front_normal_load_n + sim.state.rear_normal_load_n,
                    m * g * math.cos(th)) < 1e-9
 
 
@@ -339,8 +342,8 @@ def test_load_transfer_static_grade_and_acceleration():
 def test_standstill_without_inputs_does_not_drift(rate, tyre):
     res = simulate(cfg('sedan', tyre__model=tyre), constant_inputs(30.0, gear=1),
                    physics_rate_hz=rate, output_rate_hz=10.0)
-    assert np.all(res.speed == 0.0) and np.all(res.distance == 0.0)
-    assert np.all(res.wheel_speed == 0.0)
+    assert np.all(res.speed_m_per_s == 0.0) and np.all(res.distance_m == 0.0)
+    assert np.all(res.wheel_speed_rad_per_s == 0.0)
 
 
 @pytest.mark.parametrize('rate', STEP_RATES_HZ)
@@ -348,15 +351,16 @@ def test_standstill_without_inputs_does_not_drift(rate, tyre):
 @pytest.mark.parametrize('tyre', SLIP_TYRES)
 def test_braking_to_a_stop_never_reverses(rate, brake, tyre):
     c = cfg('sedan', initial__speed=25.0, tyre__model=tyre)
-    cycle = PedalCycle(time=[0.0, 30.0], throttle=[0.0, 0.0], brake=[brake, brake],
+    cycle = PedalCycle(time_s=[0.0, 30.0], throttle=[0.0, 0.0], brake=[brake, brake],
                        gear=[0, 0], road_grade=[0.0, 0.0])
     res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=rate)
-    assert np.all(res.speed >= 0.0)
-    assert np.all(res.front_wheel_speed >= 0.0) and np.all(res.rear_wheel_speed >= 0.0)
-    assert np.all(np.diff(res.distance) >= 0.0)
-    assert res.speed[-1] == 0.0 and res.front_wheel_speed[-1] == 0.0
-    stopped = np.flatnonzero(res.speed == 0.0)[0]
-    assert np.all(res.speed[stopped:] == 0.0)          # and it stays stopped
+    assert np.all(res.speed_m_per_s >= 0.0)
+    assert np.all(res.front_wheel_speed_rad_per_s >= 0.0)
+    assert np.all(res.rear_wheel_speed_rad_per_s >= 0.0)
+    assert np.all(np.diff(res.distance_m) >= 0.0)
+    assert res.speed_m_per_s[-1] == 0.0 and res.front_wheel_speed_rad_per_s[-1] == 0.0
+    stopped = np.flatnonzero(res.speed_m_per_s == 0.0)[0]
+    assert np.all(res.speed_m_per_s[stopped:] == 0.0)          # and it stays stopped
     assert np.all(np.abs(res.slip) <= 1.0)
 
 
@@ -365,13 +369,13 @@ def test_braking_to_a_stop_never_reverses(rate, brake, tyre):
 def test_held_brake_holds_on_20_percent(rate, tyre):
     for initial in (0.0, 3.0):     # parked, and braking to a stop on the slope
         c = cfg('sedan', initial__speed=initial, tyre__model=tyre)
-        cycle = PedalCycle(time=[0.0, 20.0], throttle=[0.0, 0.0], brake=[1.0, 1.0],
+        cycle = PedalCycle(time_s=[0.0, 20.0], throttle=[0.0, 0.0], brake=[1.0, 1.0],
                            gear=[0, 0], road_grade=[0.2, 0.2])
         res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=rate)
-        assert np.all(res.speed >= 0.0)
-        stopped = np.flatnonzero(res.speed == 0.0)[0]
-        assert np.all(res.speed[stopped:] == 0.0)
-        assert np.ptp(res.distance[stopped:]) == 0.0
+        assert np.all(res.speed_m_per_s >= 0.0)
+        stopped = np.flatnonzero(res.speed_m_per_s == 0.0)[0]
+        assert np.all(res.speed_m_per_s[stopped:] == 0.0)
+        assert np.ptp(res.distance_m[stopped:]) == 0.0
 
 
 @pytest.mark.parametrize('rate', STEP_RATES_HZ)
@@ -379,14 +383,14 @@ def test_held_brake_holds_on_20_percent(rate, tyre):
 def test_launch_on_15_percent(rate, tyre):
     c = cfg('sedan', tyre__model=tyre)
     # hold the brake, select first, release the brake and press the throttle
-    cycle = PedalCycle(time=[0.0, 1.0, 1.5, 15.0], throttle=[0.0, 0.0, 0.8, 0.8],
+    cycle = PedalCycle(time_s=[0.0, 1.0, 1.5, 15.0], throttle=[0.0, 0.0, 0.8, 0.8],
                        brake=[1.0, 1.0, 0.0, 0.0], gear=[0, 1, 1, 1],
                        road_grade=[0.15] * 4)
     res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=rate)
-    assert np.all(np.isfinite(res.speed)) and np.all(np.abs(res.slip) <= 1.0)
-    assert np.all(res.speed[res.time <= 1.5] == 0.0)       # held until released
-    assert res.speed.min() > -0.2                           # at most a brief settle
-    assert res.speed[-1] > 10.0 and res.distance[-1] > 50.0
+    assert np.all(np.isfinite(res.speed_m_per_s)) and np.all(np.abs(res.slip) <= 1.0)
+    assert np.all(res.speed_m_per_s[res.time_s <= 1.5] == 0.0)       # held until released
+    assert res.speed_m_per_s.min() > -0.2                           # at most a brief settle
+    assert res.speed_m_per_s[-1] > 10.0 and res.distance_m[-1] > 50.0
 
 
 @pytest.mark.parametrize('rate', STEP_RATES_HZ)
@@ -394,7 +398,7 @@ def test_wheel_spin_on_low_friction_stays_bounded(rate):
     c = cfg('sedan', road__friction_scale=0.3)
     res = simulate(c, constant_inputs(8.0, throttle=1.0, gear=1), physics_rate_hz=rate,
                    output_rate_hz=rate)
-    for arr in (res.speed, res.wheel_speed, res.slip, res.tractive_force):
+    for arr in (res.speed_m_per_s, res.wheel_speed_rad_per_s, res.slip, res.tractive_force_n):
         assert np.all(np.isfinite(arr))
     assert np.all(np.abs(res.slip) <= 1.0)
     assert res.slip.max() > 0.3                     # the driven wheels really spin
@@ -403,7 +407,7 @@ def test_wheel_spin_on_low_friction_stays_bounded(rate):
     t, m, g = c.tyre, c.vehicle.mass_kg, c.environment.gravity_m_per_s2
     fz = m * g * c.vehicle.front_axle_load_fraction / 2 / 1000.0        # kN per tyre
     peak = 2 * 0.3 * (t.mf_a1 * fz ** 2 + t.mf_a2 * fz)
-    assert res.acceleration[10:].max() < peak / m                    # about 0.19 g
+    assert res.acceleration_m_per_s2[10:].max() < peak / m                    # about 0.19 g
 
 
 # ---- energy balance (hypothesis property) ---------------------------------------------------
@@ -423,7 +427,7 @@ def _random_cycle(seed, n=12, span=3.0):
     throttle[brake > 0] = 0.0
     gear = rng.integers(0, 6, n)
     grade = rng.uniform(-0.12, 0.12, n)
-    return PedalCycle(time=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
+    return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
 
 
 def test_energy_balance_closes_over_random_inputs():
@@ -438,7 +442,7 @@ def test_energy_balance_closes_over_random_inputs():
     def prop(seed, name, rate, tyre):
         res = simulate(cfg(name, tyre__model=tyre), _random_cycle(seed), physics_rate_hz=rate,
                        output_rate_hz=10.0)
-        assert np.all(np.isfinite(res.speed))
+        assert np.all(np.isfinite(res.speed_m_per_s))
         assert _energy_residual(res) < 1e-7          # round-off (measured <= 5e-8)
 
     prop()
@@ -455,12 +459,12 @@ def test_energy_terms_are_physical_on_a_drive():
 # ---- convergence and the two code paths -----------------------------------------------------
 def test_step_halving_converges_at_first_order():
     c = cfg('sedan', gearbox__mode='auto')
-    cycle = PedalCycle(time=[0.0, 12.0, 16.0], throttle=[1.0, 0.3, 0.3], brake=[0.0] * 3,
+    cycle = PedalCycle(time_s=[0.0, 12.0, 16.0], throttle=[1.0, 0.3, 0.3], brake=[0.0] * 3,
                        gear=[1, 1, 1], road_grade=[0.0, 0.05, 0.05])
     speeds = {}
     for rate in (250.0, 500.0, 1000.0, 2000.0):
         res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=10.0)
-        speeds[rate] = res.speed
+        speeds[rate] = res.speed_m_per_s
     d1 = np.max(np.abs(speeds[250.0] - speeds[500.0]))
     d2 = np.max(np.abs(speeds[500.0] - speeds[1000.0]))
     d3 = np.max(np.abs(speeds[1000.0] - speeds[2000.0]))
@@ -500,12 +504,13 @@ def test_reset_restores_initial_state_and_runtime_update_keeps_state():
     sim = Simulator(c)
     sim.advance(3000, 1.0, 0.0, 1, 0.0)
     moving = sim.state
-    assert moving.speed > 1.0
+    assert moving.speed_m_per_s > 1.0
     wet = dataclasses.replace(c, road=dataclasses.replace(c.road, friction_scale=0.5))
     sim.update_runtime(wet)
-    assert sim.state.speed == moving.speed
+    assert sim.state.speed_m_per_s == moving.speed_m_per_s
     sim.reset()
-    assert sim.state.speed == 0.0 and sim.state.time == 0.0 and sim.state.distance == 0.0
+    st = sim.state
+    assert st.speed_m_per_s == 0.0 and st.time_s == 0.0 and st.distance_m == 0.0
 
 
 def test_slots_are_allocated_once_each_by_their_component():
@@ -527,14 +532,14 @@ def test_every_drive_layout_launches_stops_and_holds(rate, axle, friction, tyre)
     c = cfg('sedan', vehicle__driven_axle=axle, road__friction_scale=friction,
             tyre__model=tyre)
     # held on 5 %, launch at full throttle, brake to a stop and hold
-    cycle = PedalCycle(time=[0.0, 1.0, 1.5, 10.0, 12.0, 30.0],
+    cycle = PedalCycle(time_s=[0.0, 1.0, 1.5, 10.0, 12.0, 30.0],
                        throttle=[0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
                        brake=[1.0, 1.0, 0.0, 0.0, 0.8, 0.8], gear=[0, 1, 1, 1, 0, 0],
                        road_grade=[0.05] * 6)
     res = simulate(c, cycle, physics_rate_hz=rate, output_rate_hz=rate)
-    assert np.all(np.isfinite(res.speed)) and np.all(np.abs(res.slip) <= 1.0)
-    assert res.speed.max() > 0.5                       # it climbs, even spinning on ice
-    assert res.speed.min() > -0.01                     # at most a millimetre-per-second settle
-    stopped = np.flatnonzero((res.time > 12.0) & (res.speed == 0.0))[0]
-    assert np.all(res.speed[stopped:] == 0.0)          # braked to rest and held on the grade
+    assert np.all(np.isfinite(res.speed_m_per_s)) and np.all(np.abs(res.slip) <= 1.0)
+    assert res.speed_m_per_s.max() > 0.5                       # it climbs, even spinning on ice
+    assert res.speed_m_per_s.min() > -0.01                 # at most a millimetre-per-second settle
+    stopped = np.flatnonzero((res.time_s > 12.0) & (res.speed_m_per_s == 0.0))[0]
+    assert np.all(res.speed_m_per_s[stopped:] == 0.0)        # braked to rest and held on the grade
     assert _energy_residual(res) < 1e-9                # the balance closes to round-off

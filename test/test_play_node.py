@@ -28,7 +28,7 @@ TIMES_S = (0.0, 0.05, 0.1, 0.23, 0.3, 0.5, 0.71, 1.0)
 
 def small_cycle() -> PedalCycle:
     n = len(TIMES_S)
-    return PedalCycle(time=TIMES_S, throttle=np.linspace(0.0, 0.7, n),
+    return PedalCycle(time_s=TIMES_S, throttle=np.linspace(0.0, 0.7, n),
                       brake=np.linspace(0.4, 0.0, n), gear=[0, 1, 1, 1, 2, 2, 3, 3],
                       road_grade=np.linspace(-0.02, 0.05, n))
 

@@ -74,7 +74,7 @@ def drive_cycle() -> PedalCycle:
                          [0.0, 0.6, 0.0, 0.35], 0.0)
     brake = np.where((time_s >= 12.5) & (time_s < 16.0), 0.4, 0.0)
     grade = np.where(time_s >= 9.0, 0.03, 0.0)
-    return PedalCycle(time=time_s, throttle=throttle, brake=brake, gear=gear,
+    return PedalCycle(time_s=time_s, throttle=throttle, brake=brake, gear=gear,
                       road_grade=grade)
 
 
@@ -148,7 +148,7 @@ def test_play_into_sim_reproduces_simulate(ros, launch_exe, params_file, tmp_pat
     offline = simulate(cfg, cycle, physics_rate_hz=cfg.simulation.physics_rate_hz,
                        output_rate_hz=RATE_HZ)
     index, speed = play_into_sim(ros, launch_exe, params_file, bag, cycle.duration_s)
-    check_t1(index, speed, offline.speed, offline.acceleration, 'synthetic')
+    check_t1(index, speed, offline.speed_m_per_s, offline.acceleration_m_per_s2, 'synthetic')
 
 
 def test_play_of_shipped_wltc_bag_reproduces_replay(ros, launch_exe, params_file, tmp_path):
@@ -159,7 +159,7 @@ def test_play_of_shipped_wltc_bag_reproduces_replay(ros, launch_exe, params_file
                                         str(out_csv), '--output-rate', f'{RATE_HZ:g}'])
     assert replay.wait(START_TIMEOUT_S) == 0, replay.output()
     offline = read_result_csv(str(out_csv))
-    assert np.allclose(offline.time[:10], np.arange(10) / RATE_HZ)
+    assert np.allclose(offline.time_s[:10], np.arange(10) / RATE_HZ)
     index, speed = play_into_sim(ros, launch_exe, params_file, bag, WLTC_S,
                                  play_args=['--duration', f'{WLTC_S:g}'])
-    check_t1(index, speed, offline.speed, offline.acceleration, 'WLTC')
+    check_t1(index, speed, offline.speed_m_per_s, offline.acceleration_m_per_s2, 'WLTC')

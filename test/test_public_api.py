@@ -97,7 +97,7 @@ def test_simulate_matches_the_closed_form_coast_and_names_channels_by_unit():
     expected = tan_law_speed(result['time_s'], v0=30.0, mass=1000.0, f0=f0, c=0.4)
     # explicit first-order step of 1 ms on a smooth decay: errors ~1e-5 of the speed
     assert np.max(np.abs(result['speed_m_per_s'] - expected)) < 1e-3
-    assert result['speed_m_per_s'] is result.speed
+    assert result['speed_m_per_s'] is result.speed_m_per_s
     assert list(result.keys()) == ['time_s', 'speed_m_per_s', 'wheel_speed_rad_per_s',
                                    'tractive_force_n', 'slip', 'engine_speed_rad_per_s',
                                    'gear', 'distance_m', 'acceleration_m_per_s2']
@@ -113,7 +113,7 @@ def test_simulate_matches_the_closed_form_coast_and_names_channels_by_unit():
 def test_simulate_takes_a_pedal_cycle_a_csv_a_bag_or_arrays(tmp_path):
     config = vl.load_config('sedan')
     t = np.arange(0.0, 20.0, 0.5)
-    cycle = vl.PedalCycle(time=t, throttle=np.where(t < 12.0, 0.6, 0.0),
+    cycle = vl.PedalCycle(time_s=t, throttle=np.where(t < 12.0, 0.6, 0.0),
                           brake=np.where(t >= 15.0, 0.4, 0.0),
                           gear=np.where(t < 1.0, 0, 1), road_grade=np.full(t.size, 0.02))
     write_pedal_csv(str(tmp_path / 'pedals.csv'), cycle)
@@ -139,8 +139,8 @@ def test_drive_cycle_follows_a_trace_and_its_pedals_reproduce_the_run():
     assert run.trace.violation_count == 0
     again = vl.simulate('sedan', run.pedals)
     np.testing.assert_array_equal(again['speed_m_per_s'], run.result['speed_m_per_s'])
-    control = np.interp(run.drive.time, run.result['time_s'], run.result['speed_m_per_s'])
-    np.testing.assert_allclose(control, run.drive.speed, atol=1e-9)
+    control = np.interp(run.drive.time_s, run.result['time_s'], run.result['speed_m_per_s'])
+    np.testing.assert_allclose(control, run.drive.speed_m_per_s, atol=1e-9)
 
 
 def test_performance_of_the_constant_power_car_is_the_textbook_top_speed():
@@ -188,8 +188,8 @@ def test_simulator_steps_like_simulate():
     sim = vl.Simulator(config, 1000.0)
     sim.advance(5000, 0.0, 0.0, 0, 0.0)
     result = vl.simulate(config, {'time_s': [0.0, 5.0]}, 1000.0, output_rate_hz=10.0)
-    assert sim.state.speed == result['speed_m_per_s'][-1]
-    assert math.isclose(sim.time, 5.0)
+    assert sim.state.speed_m_per_s == result['speed_m_per_s'][-1]
+    assert math.isclose(sim.time_s, 5.0)
 
 
 def test_the_readme_python_example_runs(tmp_path):

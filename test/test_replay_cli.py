@@ -28,7 +28,7 @@ def pedal_cycle():
     throttle = np.where(time < 10.0, 0.7, 0.0)
     brake = np.where(time >= 15.0, 0.4, 0.0)
     gear = np.where(time < 5.0, 1, np.where(time < 10.0, 2, 0))
-    return PedalCycle(time=time, throttle=throttle, brake=brake, gear=gear,
+    return PedalCycle(time_s=time, throttle=throttle, brake=brake, gear=gear,
                       road_grade=np.full(len(time), 0.01))
 
 
@@ -80,7 +80,7 @@ def test_csv_and_bag_outputs_hold_the_same_numbers(outputs):
     for key, (path, _) in outputs.items():
         result = bags.read_result(path)
         assert len(result) == len(reference), key
-        assert np.max(np.abs(result.time - reference.time)) <= 0.5e-9, key
+        assert np.max(np.abs(result.time_s - reference.time_s)) <= 0.5e-9, key
         for name in OUTPUT_COLUMNS[1:]:
             assert np.array_equal(getattr(result, name), getattr(reference, name)), (key, name)
 
@@ -97,10 +97,10 @@ def test_output_is_the_library_simulation(inputs, outputs):
     duration = float(re.search(r'([0-9.]+) s simulated', summary).group(1))
     distance = float(re.search(r'([0-9.]+) km driven', summary).group(1))
     v_max = float(re.search(r'max speed ([0-9.]+) km/h', summary).group(1))
-    assert duration == pytest.approx(expected.time[-1], abs=0.051)
-    assert distance == pytest.approx(expected.distance[-1] / 1000.0, abs=0.00051)
-    assert v_max == pytest.approx(np.max(expected.speed) * 3.6, abs=0.051)
-    assert np.max(expected.speed) > 5.0  # the cycle really drives
+    assert duration == pytest.approx(expected.time_s[-1], abs=0.051)
+    assert distance == pytest.approx(expected.distance_m[-1] / 1000.0, abs=0.00051)
+    assert v_max == pytest.approx(np.max(expected.speed_m_per_s) * 3.6, abs=0.051)
+    assert np.max(expected.speed_m_per_s) > 5.0  # the cycle really drives
 
 
 def test_output_bag_has_the_sim_topics_with_their_types(outputs):
@@ -123,7 +123,7 @@ def test_rates_namespace_and_plot(inputs):
     with open(png, 'rb') as stream:
         assert stream.read(8) == b'\x89PNG\r\n\x1a\n'
     result = bags.read_result_bag(out, namespace='/car1')
-    assert np.allclose(np.diff(result.time), 0.02, rtol=0, atol=1e-9)
+    assert np.allclose(np.diff(result.time_s), 0.02, rtol=0, atol=1e-9)
     assert '/car1/speed' in bags.bag_topics(out)
     # an existing output bag needs --overwrite
     code, _, err = replay('--params', CONFIG, '--inputs', csv_in, '--output', out,
@@ -199,7 +199,7 @@ def test_truncated_input_bag_is_replayed_with_one_warning(inputs, tmp_path):
     assert err.count('\n') == 1 and err.startswith('replay: warning: '), err
     assert 'truncated_bag' in err and 'truncated' in err and 'bag_repair' in err
     got = read_result_csv(str(out))
-    assert 0 < got.time[-1] < pedal_cycle().duration_s
+    assert 0 < got.time_s[-1] < pedal_cycle().duration_s
 
 
 def test_bad_config_is_one_line_and_exit_2(inputs, tmp_path):

@@ -56,13 +56,13 @@ def test_control_one_period_at_a_time_drives_the_same_pedals(sedan):
     def refs(x):
         return np.interp(x + t[0], t, v)
 
-    for k in range(whole.time.size - 1):
+    for k in range(whole.time_s.size - 1):
         st = sim.state
-        thr, brk, gear = drv.control(state, whole.time[k], st.speed, st.gear, ref, refs)
+        thr, brk, gear = drv.control(state, whole.time_s[k], st.speed_m_per_s, st.gear, ref, refs)
         assert (thr, brk, gear) == (whole.pedals.throttle[k], whole.pedals.brake[k],
                                     whole.pedals.gear[k]), k
         sim.advance(per, thr, brk, gear, 0.0)
-    assert sim.state.speed == whole.speed[-1]
+    assert sim.state.speed_m_per_s == whole.speed_m_per_s[-1]
 
 
 def _positive_tractive_j(result):
@@ -115,7 +115,7 @@ def test_no_slip_event_is_missed_on_low_friction(sedan, case):
     peak_refined, refined = _peak_slip(cfg, cycle, 0.01)
     assert peak_fixed > 0.05                       # a real slip event
     assert peak_refined == pytest.approx(peak_fixed, rel=0.05)
-    assert refined.speed[-1] == pytest.approx(fixed.speed[-1], abs=0.01)
+    assert refined.speed_m_per_s[-1] == pytest.approx(fixed.speed_m_per_s[-1], abs=0.01)
 
 
 def test_a_bad_max_step_is_one_line(sedan):

@@ -153,7 +153,7 @@ def test_a_bag_without_speed_names_the_topics_it_has(tmp_path, capsys):
     from vehicle_longdyn.io.bags import write_pedal_bag
     from vehicle_longdyn.physics.records import PedalCycle
     bag = tmp_path / 'pedals'
-    write_pedal_bag(str(bag), PedalCycle(time=np.array([0.0, 1.0]), throttle=np.zeros(2),
+    write_pedal_bag(str(bag), PedalCycle(time_s=np.array([0.0, 1.0]), throttle=np.zeros(2),
                                          brake=np.zeros(2), gear=np.zeros(2, dtype=int),
                                          road_grade=np.zeros(2)))
     with pytest.raises(SystemExit) as info:

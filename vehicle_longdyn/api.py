@@ -89,7 +89,7 @@ def _pedal_cycle(inputs, config) -> 'PedalCycle':
         from vehicle_longdyn.interfaces import BRAKE, GEAR, ROAD_GRADE, THROTTLE, TIME_S
         time_s = inputs[TIME_S] if TIME_S in inputs else inputs['time']
         n = len(time_s)
-        return PedalCycle(time=time_s, throttle=inputs.get(THROTTLE, [0.0] * n),
+        return PedalCycle(time_s=time_s, throttle=inputs.get(THROTTLE, [0.0] * n),
                           brake=inputs.get(BRAKE, [0.0] * n), gear=inputs.get(GEAR, [0] * n),
                           road_grade=inputs.get(ROAD_GRADE, [0.0] * n))
     raise TypeError(f'inputs = {type(inputs).__name__} is invalid: allowed a PedalCycle, a '

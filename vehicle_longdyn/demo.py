@@ -394,16 +394,17 @@ def _report(paths: DemoPaths, target, end_s: float, status: int) -> int:
             result = read_result_bag(paths.bag)
     except BagError as exc:
         raise DemoError(f'nothing usable was recorded: {exc}') from None
-    keep = result.time <= end_s + 1e-9      # the sim ran on a little after the cycle ended
+    keep = result.time_s <= end_s + 1e-9      # the sim ran on a little after the cycle ended
     result = SimResult(**{name: values[keep] for name, values in result.columns().items()})
-    want = np.interp(result.time, target[0], target[1])
-    rms_km_per_h = float(np.sqrt(np.mean((result.speed - want) ** 2))) * M_PER_S_TO_KM_PER_H
-    title = (f'vehicle_longdyn demo: sim + play, {result.time[-1]:.0f} s of sim time '
+    want = np.interp(result.time_s, target[0], target[1])
+    rms_km_per_h = float(np.sqrt(np.mean((result.speed_m_per_s - want) ** 2))) \
+        * M_PER_S_TO_KM_PER_H
+    title = (f'vehicle_longdyn demo: sim + play, {result.time_s[-1]:.0f} s of sim time '
              f'(RMS speed error {rms_km_per_h:.2f} km/h)')
     plot_demo(paths.plot, result, target[0], target[1], title=title)
     topics = bag_topics(paths.bag)
-    max_km_per_h = np.max(np.abs(result.speed - want)) * M_PER_S_TO_KM_PER_H
-    print(f'{PROG}: {len(result)} samples to t = {result.time[-1]:.1f} s; speed vs target: '
+    max_km_per_h = np.max(np.abs(result.speed_m_per_s - want)) * M_PER_S_TO_KM_PER_H
+    print(f'{PROG}: {len(result)} samples to t = {result.time_s[-1]:.1f} s; speed vs target: '
           f'RMS {rms_km_per_h:.2f} km/h, max {max_km_per_h:.2f} km/h')
     print(f'{PROG}: bag  {paths.bag}  ({size_text(output_size_bytes(paths.bag))}, '
           f'{len(topics)} topics: {", ".join(sorted(topics))})')

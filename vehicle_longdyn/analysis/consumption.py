@@ -135,7 +135,7 @@ def result_consumption(config, result, phases=()):
     elif config.engine.fuel_model != 'none':
         kwargs['fuel_g'] = result.fuel_g
         kwargs['fuel_type'] = config.engine.fuel_type
-    return consumption(result.time, result.distance, phases=phases, **kwargs)
+    return consumption(result.time_s, result.distance_m, phases=phases, **kwargs)
 
 
 def consumption_text(config, rows) -> str:

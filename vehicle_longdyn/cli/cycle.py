@@ -80,8 +80,8 @@ def report_dict(name: str, config_path: str, result) -> dict:
     rep = result.report
     return {
         'cycle': name, 'params': config_path,
-        'control_rate_hz': 1.0 / float(result.time[1] - result.time[0]),
-        'duration_s': float(result.time[-1]),
+        'control_rate_hz': 1.0 / float(result.time_s[1] - result.time_s[0]),
+        'duration_s': float(result.time_s[-1]),
         'rms_error_m_per_s': rep.rms_error_m_per_s,
         'rms_error_km_per_h': rep.rms_error_m_per_s * M_PER_S_TO_KM_PER_H,
         'max_error_m_per_s': rep.max_error_m_per_s,
@@ -198,7 +198,7 @@ def cycle_consumption(config, pedals, cycle_name: str, physics_rate_hz: float,
     from vehicle_longdyn.physics.model import simulate
     run = simulate(config, pedals, physics_rate_hz=physics_rate_hz,
                    output_rate_hz=output_rate_hz)
-    return result_consumption(config, run, phases_of(cycle_name, float(run.time[-1]))), run
+    return result_consumption(config, run, phases_of(cycle_name, float(run.time_s[-1]))), run
 
 
 def main(argv: Optional[List[str]] = None) -> int:

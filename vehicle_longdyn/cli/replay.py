@@ -76,17 +76,17 @@ def plot_run(path: str, cycle, result, title: str) -> None:
     import numpy as np
 
     fig, axes = plt.subplots(5, 1, figsize=(11, 11), sharex=True)
-    t = result.time
-    axes[0].plot(t, np.asarray(result.speed) * M_PER_S_TO_KM_PER_H, lw=1.0)
+    t = result.time_s
+    axes[0].plot(t, np.asarray(result.speed_m_per_s) * M_PER_S_TO_KM_PER_H, lw=1.0)
     axes[0].set_ylabel('speed [km/h]')
     axes[1].step(t, result.gear, where='post', lw=1.0)
     axes[1].set_ylabel('gear')
-    axes[2].plot(t, np.asarray(result.engine_speed) * RAD_PER_S_TO_RPM, lw=1.0)
+    axes[2].plot(t, np.asarray(result.engine_speed_rad_per_s) * RAD_PER_S_TO_RPM, lw=1.0)
     axes[2].set_ylabel('engine [rpm]')
     axes[3].plot(t, result.slip, lw=1.0)
     axes[3].set_ylabel('slip [-]')
-    axes[4].step(cycle.time, cycle.throttle, where='post', lw=1.0, label='throttle')
-    axes[4].step(cycle.time, cycle.brake, where='post', lw=1.0, label='brake')
+    axes[4].step(cycle.time_s, cycle.throttle, where='post', lw=1.0, label='throttle')
+    axes[4].step(cycle.time_s, cycle.brake, where='post', lw=1.0, label='brake')
     axes[4].set_ylabel('pedal [0..1]')
     axes[4].legend(loc='upper right')
     axes[4].set_xlabel('time [s]')
@@ -152,15 +152,15 @@ def run(args) -> str:
                  f'replay of {os.path.basename(os.path.normpath(args.inputs))} on '
                  f'{os.path.basename(config_path)}')
 
-    duration = float(result.time[-1]) if len(result) else 0.0
-    distance = float(result.distance[-1]) if len(result) else 0.0
-    v_max = float(np.max(result.speed)) if len(result) else 0.0
+    duration = float(result.time_s[-1]) if len(result) else 0.0
+    distance = float(result.distance_m[-1]) if len(result) else 0.0
+    v_max = float(np.max(result.speed_m_per_s)) if len(result) else 0.0
     rtf = duration / wall_sim if wall_sim > 0 else float('inf')
     rtf_total = duration / (wall_sim + wall_write) if wall_sim + wall_write > 0 else rtf
     n_written = sum(counts.values())
     what = (f'{n_written} messages on {len(counts)} topics'
             if 'rows' not in counts else f'{n_written} rows')
-    text = (f'Replayed {args.inputs} ({len(cycle.time)} input samples) on '
+    text = (f'Replayed {args.inputs} ({len(cycle.time_s)} input samples) on '
             f'{os.path.basename(config_path)}: {duration:.1f} s simulated at '
             f'{physics_rate:g} Hz physics, {distance / 1000.0:.3f} km driven, max speed '
             f'{v_max * M_PER_S_TO_KM_PER_H:.1f} km/h ({v_max:.2f} m/s), final gear '

@@ -32,6 +32,18 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from vehicle_longdyn.interfaces import NS_PER_S, RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics.params import GAS_CONSTANT_AIR_J_PER_KG_K
+from vehicle_longdyn.physics.records import deprecated_aliases
+
+#: The coast-down settings renamed to unit-bearing Python names in 0.2.0 (old -> new; the ROS
+#: parameters keep the old names), deprecated aliases until 0.3.0.
+SETTINGS_RENAMES = {
+    'mass': 'mass_kg', 'wheel_radius': 'wheel_radius_m', 'start_speed': 'start_speed_m_per_s',
+    'end_speed': 'end_speed_m_per_s', 'speed_margin': 'speed_margin_m_per_s',
+    'recover_speed': 'recover_speed_m_per_s', 'shift_speeds': 'shift_speeds_m_per_s',
+    'ambient_air_temperature': 'ambient_air_temperature_k',
+    'ambient_air_pressure': 'ambient_air_pressure_pa',
+    'ambient_wind_speed': 'ambient_wind_speed_m_per_s',
+}
 
 
 class Phase(enum.Enum):
@@ -103,21 +115,22 @@ class RunRecord:
                 'partial': self.status != 'complete', 'status': self.status}
 
 
+@deprecated_aliases(renames=SETTINGS_RENAMES)
 @dataclass(frozen=True)
 class ProcedureSettings:
     """What the procedure needs (speeds m/s, grade rise/run, times s, pedals 0..1)."""
 
     runs: int = 4
-    start_speed: float = 30.0
-    end_speed: float = 10.0
-    speed_margin: float = 1.0
+    start_speed_m_per_s: float = 30.0
+    end_speed_m_per_s: float = 10.0
+    speed_margin_m_per_s: float = 1.0
     alternate_direction: bool = True
     grade: float = 0.0
     watch_only: bool = False
     throttle: float = 1.0
-    shift_speeds: Tuple[float, ...] = field(default_factory=tuple)
+    shift_speeds_m_per_s: Tuple[float, ...] = field(default_factory=tuple)
     recover_brake: float = 0.3
-    recover_speed: float = 5.0
+    recover_speed_m_per_s: float = 5.0
     settle_time_s: float = 1.0
     accelerate_timeout_s: float = 600.0
 
@@ -169,7 +182,7 @@ class CoastdownProcedure:
         self.speed: Optional[float] = None
         self.gear: Optional[int] = None
         self.command = Command(0.0, 0.0, 0, 0.0)
-        self.shift_speeds: Tuple[float, ...] = tuple(settings.shift_speeds)
+        self.shift_speeds: Tuple[float, ...] = tuple(settings.shift_speeds_m_per_s)
         self._phase_ns = 0
         self._neutral_ns: Optional[int] = None
 
@@ -195,7 +208,7 @@ class CoastdownProcedure:
         if phase is Phase.WAIT_DATA:
             out += self._begin_run(now_ns)
         elif phase is Phase.ACCELERATE:
-            if v >= s.start_speed + s.speed_margin:
+            if v >= s.start_speed_m_per_s + s.speed_margin_m_per_s:
                 out += self._command(0.0, 0.0, 0)
                 self._neutral_ns = None
                 self._enter(Phase.SETTLE, now_ns)
@@ -205,7 +218,8 @@ class CoastdownProcedure:
                 out += self._command(s.throttle, 0.0, gear)
                 if (now_ns - self._phase_ns) / NS_PER_S > s.accelerate_timeout_s:
                     out += self.fail(f'the vehicle did not reach start_speed + speed_margin = '
-                                     f'{s.start_speed + s.speed_margin:g} m/s within '
+                                     f'{s.start_speed_m_per_s + s.speed_margin_m_per_s:g} m/s '
+                                     f'within '
                                      f'accelerate_timeout_s = {s.accelerate_timeout_s:g} s '
                                      f'(speed {v:.2f} m/s)', now_ns)
         elif phase is Phase.SETTLE:
@@ -213,26 +227,26 @@ class CoastdownProcedure:
                 self._neutral_ns = now_ns
             settled = self._neutral_ns is not None and \
                 (now_ns - self._neutral_ns) / NS_PER_S >= s.settle_time_s
-            if settled or v <= s.end_speed + s.speed_margin:
+            if settled or v <= s.end_speed_m_per_s + s.speed_margin_m_per_s:
                 run = self.current_run()
                 run.start_ns = now_ns
                 out.append(self._marker('start', run, now_ns))
                 self._enter(Phase.COAST, now_ns)
         elif phase is Phase.COAST:
-            if v <= s.end_speed:
+            if v <= s.end_speed_m_per_s:
                 out += self._end_run(now_ns, 'complete')
                 if self.completed >= s.runs:
                     out += self._finish(now_ns)
-                elif s.recover_speed < s.end_speed and v > s.recover_speed:
+                elif s.recover_speed_m_per_s < s.end_speed_m_per_s and v > s.recover_speed_m_per_s:
                     out += self._command(0.0, s.recover_brake, 0)
                     self._enter(Phase.RECOVER, now_ns)
                 else:
                     out += self._begin_run(now_ns)
         elif phase is Phase.RECOVER:
-            if v <= s.recover_speed:
+            if v <= s.recover_speed_m_per_s:
                 out += self._begin_run(now_ns)
         elif phase is Phase.WATCH_IDLE:
-            if self.gear == 0 and v >= s.start_speed - s.speed_margin:
+            if self.gear == 0 and v >= s.start_speed_m_per_s - s.speed_margin_m_per_s:
                 record = RunRecord(len(self.runs) + 1,
                                    run_direction(self.completed, s.alternate_direction),
                                    start_ns=now_ns)
@@ -240,7 +254,7 @@ class CoastdownProcedure:
                 out.append(self._marker('start', record, now_ns))
                 self._enter(Phase.WATCH_COAST, now_ns)
         elif phase is Phase.WATCH_COAST:
-            if v <= s.end_speed:
+            if v <= s.end_speed_m_per_s:
                 out += self._end_run(now_ns, 'complete')
                 if self.completed >= s.runs:
                     out += self._finish(now_ns)

@@ -58,7 +58,8 @@ from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_sour
                                            pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
-from vehicle_longdyn.physics.records import MAX_ABS_GRADE, PedalCycle, SimResult
+from vehicle_longdyn.physics.records import (deprecated_aliases, MAX_ABS_GRADE, PedalCycle,
+                                             SimResult)
 
 __all__ = ['DriverParams', 'ControlState', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
 
@@ -153,22 +154,24 @@ class ControlState:
     wot_s: float = 0.0
 
 
+@deprecated_aliases
 @dataclass(frozen=True)
 class DriveResult:
     """A driven cycle: the pedal cycle, what the vehicle did at the control samples, the report.
 
-    ``time``, ``speed``, ``target_speed``, ``engine_speed`` and ``gear`` (engaged, 0 in neutral
-    and during a shift) are sampled at the control instants, including the end of the cycle.
+    ``time_s``, ``speed_m_per_s``, ``target_speed_m_per_s``, ``engine_speed_rad_per_s`` and
+    ``gear`` (engaged, 0 in neutral and during a shift) are sampled at the control instants,
+    including the end of the cycle.
     ``energy`` holds the simulator's energy terms (J, see :mod:`vehicle_longdyn.physics.model`)
     and ``distance_m`` the distance driven, both at the end of the cycle; ``result`` the
     simulator's outputs at the output rate when one was asked for.
     """
 
     pedals: PedalCycle
-    time: np.ndarray
-    speed: np.ndarray
-    target_speed: np.ndarray
-    engine_speed: np.ndarray
+    time_s: np.ndarray
+    speed_m_per_s: np.ndarray
+    target_speed_m_per_s: np.ndarray
+    engine_speed_rad_per_s: np.ndarray
     gear: np.ndarray
     report: TraceReport
     energy: Dict[str, float] = field(default_factory=dict)
@@ -347,15 +350,16 @@ class Driver:
                             w_eng, g_eng)
         times = np.arange(n) * dt_ctrl
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
-        pedals = PedalCycle(time=times, throttle=thr, brake=brk, gear=gears,
+        pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(n, grade))
         t0 = tt[0]
         target = np.interp(times + t0, tt, vt)
         report = trace_report(tt - t0, vt, times, speed)
         energy = energy_terms(self._p, s, stored0)
         result = result_from_rows(out[:rows], rate, energy) if every else None
-        return DriveResult(pedals=pedals, time=times, speed=speed, target_speed=target,
-                           engine_speed=w_eng, gear=g_eng, report=report, energy=energy,
+        return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,
+                           target_speed_m_per_s=target,
+                           engine_speed_rad_per_s=w_eng, gear=g_eng, report=report, energy=energy,
                            distance_m=float(s[ST.X]), result=result)
 
 
@@ -374,7 +378,7 @@ def limit_reason(result: DriveResult, start_s: float, end_s: float) -> str:
     ``'full throttle'`` (the powertrain cannot do more), ``'full brake'``, ``'gear shift'``
     (drive interrupted), or ``'tracking'`` (the controller, not the vehicle).
     """
-    sel = (result.time >= start_s - 1.0) & (result.time <= end_s)
+    sel = (result.time_s >= start_s - 1.0) & (result.time_s <= end_s)
     thr = result.pedals.throttle[sel]
     brk = result.pedals.brake[sel]
     if thr.size and np.mean(thr >= 0.999) > 0.5:

@@ -13,11 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from vehicle_longdyn.coastdown.procedure import ProcedureSettings
+from vehicle_longdyn.coastdown.procedure import ProcedureSettings, SETTINGS_RENAMES
 from vehicle_longdyn.driver.controller import DriverParams
 from vehicle_longdyn.io.parameter_set import ParameterSet
 from vehicle_longdyn.io.sensors import SensorSettings
 from vehicle_longdyn.physics.params import invalid, ParameterGroup, spec
+from vehicle_longdyn.physics.records import deprecated_aliases
 
 
 def check_whole_divisor(name: str, rate_hz: float, physics_rate_hz: float) -> None:
@@ -54,27 +55,31 @@ class SimSettings(ParameterGroup):
         check_whole_divisor('rate_hz', self.rate_hz, physics_rate_hz)
 
 
+@deprecated_aliases(renames=SETTINGS_RENAMES)
 @dataclass(frozen=True)
 class CoastdownSettings(ParameterGroup):
     """Parameters of the ``coastdown`` node (all read-only: a change needs a restart).
 
-    Speeds in m/s, grade rise/run, masses kg, lengths m, temperatures K, pressures Pa.
-    ``0`` for ``mass``, ``wheel_radius`` and the ``ambient.*`` values means "take the sim's
-    value" (or unknown without a sim).
+    The Python fields say their unit (``mass_kg``, ``start_speed_m_per_s``, ...); the ROS
+    parameters keep the short names (``mass``, ``start_speed``, ``ambient.air_temperature``).
+    Grade rise/run. ``0`` for ``mass``, ``wheel_radius`` and the ``ambient.*`` values means
+    "take the sim's value" (or unknown without a sim).
     """
 
-    PARAMETER_NAMES = {'ambient_air_temperature': 'ambient.air_temperature',
-                       'ambient_air_pressure': 'ambient.air_pressure',
-                       'ambient_wind_speed': 'ambient.wind_speed'}
+    PARAMETER_NAMES = {'ambient_air_temperature_k': 'ambient.air_temperature',
+                       'ambient_air_pressure_pa': 'ambient.air_pressure',
+                       'ambient_wind_speed_m_per_s': 'ambient.wind_speed'}
 
     runs: int = spec(4, 1, 1000, desc='number of coast-down runs to record')
-    start_speed: float = spec(30.0, 0.5, 150.0, unit='m/s', desc='speed at which a run starts')
-    end_speed: float = spec(10.0, 0.1, 150.0, unit='m/s',
-                            desc='speed at which a run ends (< start_speed)')
-    speed_margin: float = spec(1.0, 0.0, 20.0, unit='m/s',
-                               desc='accelerate to start_speed plus this before neutral '
-                                    '(watch-only: a run may start this much below '
-                                    'start_speed)')
+    start_speed_m_per_s: float = spec(30.0, 0.5, 150.0, unit='m/s',
+                                      desc='speed at which a run starts', key='start_speed')
+    end_speed_m_per_s: float = spec(10.0, 0.1, 150.0, unit='m/s',
+                                    desc='speed at which a run ends (< start_speed)',
+                                    key='end_speed')
+    speed_margin_m_per_s: float = spec(1.0, 0.0, 20.0, unit='m/s',
+                                       desc='accelerate to start_speed plus this before neutral '
+                                            '(watch-only: a run may start this much below '
+                                            'start_speed)', key='speed_margin')
     alternate_direction: bool = spec(True, desc='every second run in the opposite direction '
                                                 '(flips grade and, on the sim, the wind)')
     grade: float = spec(0.0, -0.3, 0.3, unit='rise/run',
@@ -90,26 +95,29 @@ class CoastdownSettings(ParameterGroup):
     sim_timeout_s: float = spec(30.0, 0.1, 3600.0, unit='s',
                                 desc='wall time to wait for the sim node parameter services '
                                      'before giving up')
-    mass: float = spec(0.0, 0.0, 1.0e5, unit='kg', desc='test mass (0 = the sim vehicle.mass)')
-    wheel_radius: float = spec(0.0, 0.0, 5.0, unit='m',
-                               desc='rolling radius (0 = the sim vehicle.wheel_radius)')
-    ambient_air_temperature: float = spec(0.0, 0.0, 400.0, unit='K',
-                                          desc='ambient temperature (0 = the sim '
-                                               'environment.air_temperature)')
-    ambient_air_pressure: float = spec(0.0, 0.0, 2.0e5, unit='Pa',
-                                       desc='ambient pressure (0 = the sim '
-                                            'environment.air_pressure)')
-    ambient_wind_speed: float = spec(0.0, 0.0, 50.0, unit='m/s',
-                                     desc='wind speed (0 = the sim environment.wind_speed)')
+    mass_kg: float = spec(0.0, 0.0, 1.0e5, unit='kg', desc='test mass (0 = the sim vehicle.mass)',
+                          key='mass')
+    wheel_radius_m: float = spec(0.0, 0.0, 5.0, unit='m',
+                                 desc='rolling radius (0 = the sim vehicle.wheel_radius)',
+                                 key='wheel_radius')
+    ambient_air_temperature_k: float = spec(0.0, 0.0, 400.0, unit='K',
+                                            desc='ambient temperature (0 = the sim '
+                                                 'environment.air_temperature)')
+    ambient_air_pressure_pa: float = spec(0.0, 0.0, 2.0e5, unit='Pa',
+                                          desc='ambient pressure (0 = the sim '
+                                               'environment.air_pressure)')
+    ambient_wind_speed_m_per_s: float = spec(0.0, 0.0, 50.0, unit='m/s',
+                                             desc='wind speed (0 = the sim '
+                                                  'environment.wind_speed)')
     throttle: float = spec(1.0, 0.05, 1.0, desc='accelerator pedal while accelerating')
-    shift_speeds: Tuple[float, ...] = spec((), 0.0, 150.0, unit='m/s',
-                                           desc='scripted upshift speeds (gear k+1 above the '
-                                                'k-th); empty = from the sim gearbox (drive '
-                                                'for an automatic box)')
+    shift_speeds_m_per_s: Tuple[float, ...] = spec(
+        (), 0.0, 150.0, unit='m/s', key='shift_speeds',
+        desc='scripted upshift speeds (gear k+1 above the k-th); empty = from the sim gearbox '
+             '(drive for an automatic box)')
     recover_brake: float = spec(0.3, 0.0, 1.0, desc='brake pedal while recovering between runs')
-    recover_speed: float = spec(5.0, 0.0, 150.0, unit='m/s',
-                                desc='brake down to this speed between runs (>= end_speed: no '
-                                     'braking)')
+    recover_speed_m_per_s: float = spec(5.0, 0.0, 150.0, unit='m/s', key='recover_speed',
+                                        desc='brake down to this speed between runs (>= '
+                                             'end_speed: no braking)')
     settle_time_s: float = spec(1.0, 0.0, 60.0, unit='s',
                                 desc='node-clock time from the vehicle reporting neutral '
                                      '(current_gear 0) to the start of the run (the shift and '
@@ -122,10 +130,11 @@ class CoastdownSettings(ParameterGroup):
 
     def __post_init__(self):
         self._validate_fields()
-        if not self.end_speed < self.start_speed:
-            invalid('end_speed', self.end_speed, f'< start_speed ({self.start_speed:g}) m/s')
-        if list(self.shift_speeds) != sorted(self.shift_speeds):
-            invalid('shift_speeds', list(self.shift_speeds), 'increasing speeds in m/s')
+        if not self.end_speed_m_per_s < self.start_speed_m_per_s:
+            invalid('end_speed', self.end_speed_m_per_s,
+                    f'< start_speed ({self.start_speed_m_per_s:g}) m/s')
+        if list(self.shift_speeds_m_per_s) != sorted(self.shift_speeds_m_per_s):
+            invalid('shift_speeds', list(self.shift_speeds_m_per_s), 'increasing speeds in m/s')
 
     def procedure_settings(self) -> ProcedureSettings:
         """The settings the test procedure (``coastdown/procedure.py``) runs on."""

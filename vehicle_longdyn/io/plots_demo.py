@@ -31,7 +31,7 @@ def plot_demo(path: str, result: SimResult, target_time_s: Optional[np.ndarray] 
     matplotlib.use('Agg', force=True)
     import matplotlib.pyplot as plt
 
-    time_s = np.asarray(result.time, dtype=np.float64)
+    time_s = np.asarray(result.time_s, dtype=np.float64)
     fig, axes = plt.subplots(4, 1, figsize=(12, 9), sharex=True,
                              gridspec_kw={'height_ratios': [3, 1, 1.5, 1.5]})
     ax_v, ax_g, ax_e, ax_s = axes
@@ -41,7 +41,7 @@ def plot_demo(path: str, result: SimResult, target_time_s: Optional[np.ndarray] 
         ax_v.plot(t_target[in_span],
                   np.asarray(target_speed_m_per_s)[in_span] * M_PER_S_TO_KM_PER_H,
                   color='0.55', lw=2.5, label='cycle target')
-    ax_v.plot(time_s, np.asarray(result.speed) * M_PER_S_TO_KM_PER_H, color='C0', lw=1.0,
+    ax_v.plot(time_s, np.asarray(result.speed_m_per_s) * M_PER_S_TO_KM_PER_H, color='C0', lw=1.0,
               label='sim speed')
     ax_v.set_ylabel('speed [km/h]')
     ax_v.legend(loc='upper left')
@@ -49,7 +49,8 @@ def plot_demo(path: str, result: SimResult, target_time_s: Optional[np.ndarray] 
     ax_g.set_ylabel('gear')
     if len(result.gear):
         ax_g.set_yticks(range(0, int(np.max(result.gear)) + 1))
-    ax_e.plot(time_s, np.asarray(result.engine_speed) * RAD_PER_S_TO_RPM, color='C2', lw=0.8)
+    ax_e.plot(time_s, np.asarray(result.engine_speed_rad_per_s) * RAD_PER_S_TO_RPM, color='C2',
+              lw=0.8)
     ax_e.set_ylabel('engine [rpm]')
     ax_s.plot(time_s, result.slip, color='C3', lw=0.8)
     ax_s.set_ylabel('slip [-]')

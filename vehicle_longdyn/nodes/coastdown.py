@@ -200,7 +200,8 @@ class CoastdownNode(Node):
         if self._param_client is None:
             self._apply(self.procedure.ready(self._last_ns))
         self.get_logger().info(
-            f'coastdown: {s.runs} run(s) {s.start_speed:g} -> {s.end_speed:g} m/s, '
+            f'coastdown: {s.runs} run(s) {s.start_speed_m_per_s:g} -> '
+            f'{s.end_speed_m_per_s:g} m/s, '
             + ('watch-only' if s.watch_only else 'driving')
             + (f', sim {self._sim_name}' if self._sim_name else ', no sim')
             + f'; recording to {self._bag_path}')
@@ -329,31 +330,32 @@ class CoastdownNode(Node):
             got = sim.get(key)
             return None if got is None else float(got)
 
-        temperature = given(s.ambient_air_temperature, 'environment.air_temperature')
-        pressure = given(s.ambient_air_pressure, 'environment.air_pressure')
+        temperature = given(s.ambient_air_temperature_k, 'environment.air_temperature')
+        pressure = given(s.ambient_air_pressure_pa, 'environment.air_pressure')
         density = air_density(temperature, pressure,
-                              None if s.ambient_air_temperature or s.ambient_air_pressure
+                              None if s.ambient_air_temperature_k or s.ambient_air_pressure_pa
                               else sim.get('environment.air_density'))
-        wind = given(s.ambient_wind_speed, 'environment.wind_speed')
+        wind = given(s.ambient_wind_speed_m_per_s, 'environment.wind_speed')
         if wind is None:
             wind = 0.0 if not self._sim_name else None
         sources = []
-        for value, key in ((s.mass, 'vehicle.mass'), (s.wheel_radius, 'vehicle.wheel_radius')):
+        for value, key in ((s.mass_kg, 'vehicle.mass'),
+                           (s.wheel_radius_m, 'vehicle.wheel_radius')):
             sources.append('parameter' if value else ('sim' if key in sim else 'unknown'))
         namespace = self.get_namespace()
         return {
             'tool': 'coastdown', 'format_version': FORMAT_VERSION,
             'namespace': namespace, 'topics': dict(self._topics),
             'marker_topic': self._marker_topic, 'time_base': 'log_time_ns',
-            'mass_kg': given(s.mass, 'vehicle.mass'),
-            'wheel_radius_m': given(s.wheel_radius, 'vehicle.wheel_radius'),
+            'mass_kg': given(s.mass_kg, 'vehicle.mass'),
+            'wheel_radius_m': given(s.wheel_radius_m, 'vehicle.wheel_radius'),
             'vehicle_source': {'mass': sources[0], 'wheel_radius': sources[1]},
             'sim_node': self._sim_name or None,
             'ambient': {'air_temperature_k': temperature, 'air_pressure_pa': pressure,
                         'air_density_kg_per_m3': density, 'wind_speed_m_per_s': wind,
                         'wind_direction_deg': sim.get(WIND_PARAMETER)},
-            'grade': s.grade, 'start_speed_m_per_s': s.start_speed,
-            'end_speed_m_per_s': s.end_speed, 'alternate_direction': s.alternate_direction,
+            'grade': s.grade, 'start_speed_m_per_s': s.start_speed_m_per_s,
+            'end_speed_m_per_s': s.end_speed_m_per_s, 'alternate_direction': s.alternate_direction,
             'watch_only': s.watch_only, 'runs_planned': s.runs,
             'runs_completed': self.procedure.completed,
             'complete': self.procedure.completed >= s.runs,
@@ -571,9 +573,9 @@ class CoastdownNode(Node):
                     else value
         sim, s = self._sim_values, self.settings
         shifts = None
-        if not s.shift_speeds and sim.get('gearbox.mode') == 'manual' and \
+        if not s.shift_speeds_m_per_s and sim.get('gearbox.mode') == 'manual' and \
                 sim.get('powertrain.type', 'ice') == 'ice' and sim.get('gearbox.ratios'):
-            radius = s.wheel_radius or sim.get('vehicle.wheel_radius')
+            radius = s.wheel_radius_m or sim.get('vehicle.wheel_radius')
             shifts = upshift_speeds(sim['gearbox.ratios'], sim['gearbox.final_drive'],
                                     sim['gearbox.upshift_rpm'], radius)
             self.get_logger().info('scripted upshifts from the sim gearbox at '

@@ -100,7 +100,7 @@ def make_schedule(cycle: PedalCycle, *, rate: float = 1.0, start_offset_s: float
     """
     if not (math.isfinite(rate) and rate > 0.0):
         raise PlayError(f'--rate = {rate!r} is out of range: allowed > 0 (a speed factor)')
-    time_s = cycle.time
+    time_s = cycle.time_s
     end_s = float(time_s[-1])
     if not (math.isfinite(start_offset_s) and 0.0 <= start_offset_s <= end_s):
         raise PlayError(f'--start-offset = {start_offset_s!r} s is out of range: allowed '
@@ -203,7 +203,7 @@ def load_cycle(options: PlayOptions) -> PedalCycle:
     big = np.flatnonzero(cycle.gear > INT8_MAX)
     if big.size:
         raise PlayError(f'{options.path}: gear = {cycle.gear[big[0]]} at t = '
-                        f'{cycle.time[big[0]]:g} s is out of range: allowed 0..{INT8_MAX} '
+                        f'{cycle.time_s[big[0]]:g} s is out of range: allowed 0..{INT8_MAX} '
                         '(std_msgs/Int8)')
     return cycle
 

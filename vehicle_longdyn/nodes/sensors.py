@@ -65,14 +65,15 @@ class SensedOutputs:
 
     def publish(self, tick_ns: int, state) -> None:
         """Sample the true values of this tick (a ``SimState``); publish what is due."""
-        true = {'speed': state.speed, 'wheel_speed': state.wheel_speed,
-                'acceleration': state.acceleration, 'tractive_force': state.tractive_force,
-                'engine_speed': state.engine_speed, 'slip': state.slip}
+        true = {'speed': state.speed_m_per_s, 'wheel_speed': state.wheel_speed_rad_per_s,
+                'acceleration': state.acceleration_m_per_s2,
+                'tractive_force': state.tractive_force_n,
+                'engine_speed': state.engine_speed_rad_per_s, 'slip': state.slip}
         for name, (pub, msg) in self._truth.items():
             if pub.get_subscription_count():
                 msg.data = float(true[name])
                 pub.publish(msg)
-        due = self.model.sample(tick_ns, true, {'speed': float(state.distance)})
+        due = self.model.sample(tick_ns, true, {'speed': float(state.distance_m)})
         # Messages are reused: publish() serialises synchronously.
         for name, (pub, msg) in self._plain.items():
             sample = due.get(name)

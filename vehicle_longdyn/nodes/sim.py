@@ -326,9 +326,10 @@ class SimNode(Node):
         if not self.context.ok():
             return   # a signal is shutting the node down
         st = self._sim.state
-        values = (st.speed, st.wheel_speed, st.tractive_force, st.slip, st.engine_speed,
-                  st.distance, st.front_wheel_speed, st.rear_wheel_speed,
-                  st.front_wheel_angle, st.rear_wheel_angle, st.engine_angle,
+        values = (st.speed_m_per_s, st.wheel_speed_rad_per_s, st.tractive_force_n, st.slip,
+                  st.engine_speed_rad_per_s,
+                  st.distance_m, st.front_wheel_speed_rad_per_s, st.rear_wheel_speed_rad_per_s,
+                  st.front_wheel_angle_rad, st.rear_wheel_angle_rad, st.engine_angle_rad,
                   st.fuel_rate_g_per_s, st.battery_power_w, st.battery_soc)
         if not all(math.isfinite(float(v)) for v in values):
             self._warn_throttled('nan', 'the physics produced a non-finite value: outputs of '
@@ -352,10 +353,11 @@ class SimNode(Node):
 
         joints = out.joints
         joints.header.stamp.sec, joints.header.stamp.nanosec = sec, nsec
-        joints.position = [float(st.front_wheel_angle), float(st.rear_wheel_angle),
-                           float(st.engine_angle)]
-        joints.velocity = [float(st.front_wheel_speed), float(st.rear_wheel_speed),
-                           float(st.engine_speed)]
+        joints.position = [float(st.front_wheel_angle_rad), float(st.rear_wheel_angle_rad),
+                           float(st.engine_angle_rad)]
+        joints.velocity = [float(st.front_wheel_speed_rad_per_s),
+                           float(st.rear_wheel_speed_rad_per_s),
+                           float(st.engine_speed_rad_per_s)]
         self._pub_joints.publish(joints)
 
     # ------------------------------------------------------------------ diagnostics
@@ -363,7 +365,7 @@ class SimNode(Node):
         """The sim's DiagnosticStatus: (level, message, values); docs/interfaces.md."""
         self._inputs.take()       # inputs_received counts what has arrived, ticks or not
         st = self._settings
-        ticks, sim_s = self._ticks, self._sim.time
+        ticks, sim_s = self._ticks, self._sim.time_s
         rate = (ticks - self._report_ticks) / elapsed_s
         rtf = (sim_s - self._report_time_s) / elapsed_s
         self._report_ticks, self._report_time_s = ticks, sim_s

@@ -34,7 +34,8 @@ from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics import stepper
 from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
-from vehicle_longdyn.physics.records import MAX_ABS_GRADE, PedalCycle, SimResult
+from vehicle_longdyn.physics.records import (deprecated_aliases, MAX_ABS_GRADE, PedalCycle,
+                                             SimResult)
 from vehicle_longdyn.physics.sources import common as SC
 
 ENERGY_TERMS = ('source', 'driveline', 'clutch', 'tyre', 'brake', 'rolling', 'aero', 'stop',
@@ -81,33 +82,36 @@ def initial_state(p, tab) -> np.ndarray:
     return s
 
 
+@deprecated_aliases
 @dataclass(frozen=True)
 class SimState:
-    """A snapshot of the simulator after the last step (SI units)."""
+    """A snapshot of the simulator after the last step (SI units, the channel names; the
+    wheel and engine angles in rad, the engine torque in N m)."""
 
-    time: float
-    speed: float
-    wheel_speed: float
-    front_wheel_speed: float
-    rear_wheel_speed: float
-    tractive_force: float
+    time_s: float
+    speed_m_per_s: float
+    wheel_speed_rad_per_s: float
+    front_wheel_speed_rad_per_s: float
+    rear_wheel_speed_rad_per_s: float
+    tractive_force_n: float
     slip: float
-    engine_speed: float
+    engine_speed_rad_per_s: float
     gear: int
-    distance: float
-    acceleration: float
-    front_wheel_angle: float
-    rear_wheel_angle: float
-    engine_angle: float
-    front_normal_load: float
-    rear_normal_load: float
-    engine_torque: float
+    distance_m: float
+    acceleration_m_per_s2: float
+    front_wheel_angle_rad: float
+    rear_wheel_angle_rad: float
+    engine_angle_rad: float
+    front_normal_load_n: float
+    rear_normal_load_n: float
+    engine_torque_nm: float
     fuel_rate_g_per_s: float = 0.0
     fuel_g: float = 0.0
     battery_power_w: float = 0.0
     battery_soc: float = 0.0
 
 
+@deprecated_aliases(renames={'time': 'time_s'})
 class Simulator:
     """Stepwise simulator with a fixed physics step ``1 / physics_rate_hz``.
 
@@ -166,7 +170,8 @@ class Simulator:
                   float(road_grade), self.dt, int(n_steps))
 
     @property
-    def time(self) -> float:
+    def time_s(self) -> float:
+        """Simulated time since reset, s."""
         return self._s[ST.NSTEP] * self.dt
 
     @property
@@ -175,12 +180,14 @@ class Simulator:
         K.record(self._p, s, self.dt, self._row, 0)
         row = self._row[0]
         return SimState(
-            time=row[0], speed=row[1], wheel_speed=row[2], front_wheel_speed=s[ST.WF],
-            rear_wheel_speed=s[ST.WR], tractive_force=row[3], slip=row[4],
-            engine_speed=row[5], gear=int(row[6]), distance=row[7], acceleration=row[8],
-            front_wheel_angle=s[ST.ANG_F], rear_wheel_angle=s[ST.ANG_R],
-            engine_angle=s[ST.ANG_E], front_normal_load=s[ST.FZF],
-            rear_normal_load=s[ST.FZR], engine_torque=s[ST.TE],
+            time_s=row[0], speed_m_per_s=row[1], wheel_speed_rad_per_s=row[2],
+            front_wheel_speed_rad_per_s=s[ST.WF],
+            rear_wheel_speed_rad_per_s=s[ST.WR], tractive_force_n=row[3], slip=row[4],
+            engine_speed_rad_per_s=row[5], gear=int(row[6]), distance_m=row[7],
+            acceleration_m_per_s2=row[8],
+            front_wheel_angle_rad=s[ST.ANG_F], rear_wheel_angle_rad=s[ST.ANG_R],
+            engine_angle_rad=s[ST.ANG_E], front_normal_load_n=s[ST.FZF],
+            rear_normal_load_n=s[ST.FZR], engine_torque_nm=s[ST.TE],
             fuel_rate_g_per_s=row[11], fuel_g=row[12], battery_power_w=row[13],
             battery_soc=row[14])
 
@@ -228,10 +235,10 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     out = np.zeros((n_rows, K.N_OUT))
     coarse = coarse_steps(max_step_s, physics_rate_hz)
     if coarse > 1:
-        rows = stepper.run(p, tab, s, np.empty_like(s), cycle.time, cycle.throttle, cycle.brake,
+        rows = stepper.run(p, tab, s, np.empty_like(s), cycle.time_s, cycle.throttle, cycle.brake,
                            cycle.gear, cycle.road_grade, dt, n_steps, every, coarse, out)
     else:
-        rows = K.run(p, tab, s, cycle.time, cycle.throttle, cycle.brake, cycle.gear,
+        rows = K.run(p, tab, s, cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                      cycle.road_grade, dt, n_steps, every, out)
     return result_from_rows(out[:rows], physics_rate_hz, energy_terms(p, s, stored0))
 
@@ -240,22 +247,22 @@ def result_from_rows(out, physics_rate_hz: float, energy: dict) -> SimResult:
     """A :class:`SimResult` of the kernel's output rows (:func:`kernel.record`)."""
     # the time of step n is n / physics_rate_hz, correctly rounded (n * dt carries float noise)
     time_s = np.rint(out[:, 0] * physics_rate_hz) / physics_rate_hz
-    return SimResult(time=time_s, speed=out[:, 1], wheel_speed=out[:, 2],
-                     tractive_force=out[:, 3], slip=out[:, 4], engine_speed=out[:, 5],
-                     gear=out[:, 6].astype(np.int64), distance=out[:, 7],
-                     acceleration=out[:, 8], front_wheel_speed=out[:, 9],
-                     rear_wheel_speed=out[:, 10], energy=energy,
+    return SimResult(time_s=time_s, speed_m_per_s=out[:, 1], wheel_speed_rad_per_s=out[:, 2],
+                     tractive_force_n=out[:, 3], slip=out[:, 4], engine_speed_rad_per_s=out[:, 5],
+                     gear=out[:, 6].astype(np.int64), distance_m=out[:, 7],
+                     acceleration_m_per_s2=out[:, 8], front_wheel_speed_rad_per_s=out[:, 9],
+                     rear_wheel_speed_rad_per_s=out[:, 10], energy=energy,
                      fuel_rate_g_per_s=out[:, 11], fuel_g=out[:, 12],
                      battery_power_w=out[:, 13], battery_soc=out[:, 14],
                      front_slip=out[:, 15], rear_slip=out[:, 16],
-                     front_tyre_force=out[:, 17], rear_tyre_force=out[:, 18],
-                     front_normal_load=out[:, 19], rear_normal_load=out[:, 20])
+                     front_tyre_force_n=out[:, 17], rear_tyre_force_n=out[:, 18],
+                     front_normal_load_n=out[:, 19], rear_normal_load_n=out[:, 20])
 
 
 def constant_inputs(duration_s: float, *, throttle=0.0, brake=0.0, gear=0,
                     road_grade=0.0) -> PedalCycle:
     """A pedal cycle that holds one set of inputs for ``duration_s``."""
-    return PedalCycle(time=[0.0, duration_s], throttle=[throttle] * 2, brake=[brake] * 2,
+    return PedalCycle(time_s=[0.0, duration_s], throttle=[throttle] * 2, brake=[brake] * 2,
                       gear=[gear] * 2, road_grade=[road_grade] * 2)
 
 

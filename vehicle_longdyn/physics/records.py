@@ -4,26 +4,78 @@
 * :class:`SimResult` - the simulator's outputs at the output rate (what ``replay`` writes).
 
 Both are plain numpy arrays with named fields; they validate shape and values on creation.
+The fields are the channel names of :mod:`vehicle_longdyn.interfaces` (``time_s``,
+``speed_m_per_s``, ...). The names used before (``time``, ``speed``, ...) stay readable for
+one minor version: :func:`deprecated_aliases` gives a class read-only properties that return
+the new field with a one-line :class:`FieldDeprecationWarning`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict
+from typing import Dict, Mapping
+import warnings
 
 import numpy as np
 
-from vehicle_longdyn.interfaces import ENERGY_CHANNELS, RESULT_CHANNELS
+from vehicle_longdyn.interfaces import ENERGY_CHANNELS, INPUT_CHANNELS, RESULT_CHANNELS
 
-INPUT_COLUMNS = ('time', 'throttle', 'brake', 'gear', 'road_grade')
-OUTPUT_COLUMNS = ('time', 'speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed',
-                  'gear', 'distance', 'acceleration')
-#: Result channel names (:data:`~vehicle_longdyn.interfaces.RESULT_CHANNELS`) -> the
-#: :class:`SimResult` field holding them.
-RESULT_CHANNEL_FIELDS = dict(zip(RESULT_CHANNELS, OUTPUT_COLUMNS))
-#: The energy channels (fuel, battery) are fields of the same names.
-RESULT_CHANNEL_FIELDS.update((name, name) for name in ENERGY_CHANNELS)
+#: The :class:`PedalCycle` fields, in the order of a pedal CSV (the input channel names).
+INPUT_COLUMNS = INPUT_CHANNELS
+#: The :class:`SimResult` fields of a result CSV, in its order (the result channel names).
+OUTPUT_COLUMNS = RESULT_CHANNELS
+#: Result channel names -> the :class:`SimResult` field holding them (the same name: the
+#: fields are the channels, the energy channels included).
+RESULT_CHANNEL_FIELDS = {name: name for name in RESULT_CHANNELS + ENERGY_CHANNELS}
 MAX_ABS_GRADE = 1.0  # rise/run; 100 % (45 degrees) is beyond any road
+#: The result fields renamed to unit-bearing names in 0.2.0 (old attribute -> new), shared by
+#: :class:`SimResult`, ``physics.model.SimState`` and ``driver.DriveResult``; the old names
+#: are deprecated aliases until 0.3.0.
+RESULT_RENAMES: Dict[str, str] = {
+    'time': 'time_s', 'speed': 'speed_m_per_s', 'wheel_speed': 'wheel_speed_rad_per_s',
+    'tractive_force': 'tractive_force_n', 'engine_speed': 'engine_speed_rad_per_s',
+    'distance': 'distance_m', 'acceleration': 'acceleration_m_per_s2',
+    'front_wheel_speed': 'front_wheel_speed_rad_per_s',
+    'rear_wheel_speed': 'rear_wheel_speed_rad_per_s',
+    'front_tyre_force': 'front_tyre_force_n', 'rear_tyre_force': 'rear_tyre_force_n',
+    'front_normal_load': 'front_normal_load_n', 'rear_normal_load': 'rear_normal_load_n',
+    'front_wheel_angle': 'front_wheel_angle_rad', 'rear_wheel_angle': 'rear_wheel_angle_rad',
+    'engine_angle': 'engine_angle_rad', 'engine_torque': 'engine_torque_nm',
+    'target_speed': 'target_speed_m_per_s',
+}
+RENAMED_IN = '0.2.0'
+REMOVED_IN = '0.3.0'
+
+
+class FieldDeprecationWarning(DeprecationWarning):
+    """An attribute was read by its name from before the unit-bearing rename."""
+
+
+def deprecated_aliases(cls=None, *, renames: Mapping[str, str] = RESULT_RENAMES):
+    """Give ``cls`` a read-only property per renamed field it has (old name -> new field).
+
+    Reading ``obj.<old>`` returns ``obj.<new>`` and warns one line, e.g.
+    ``SimResult.speed is deprecated since 0.2.0 (removed in 0.3.0): use speed_m_per_s``. Usable
+    as a class decorator (``@deprecated_aliases`` or ``@deprecated_aliases(renames=...)``).
+    """
+    def add(klass):
+        fields = set(getattr(klass, '__dataclass_fields__', ())) | set(vars(klass))
+        for old, new in renames.items():
+            if new in fields and old not in vars(klass):
+                setattr(klass, old, _alias(klass.__name__, old, new))
+        return klass
+    return add if cls is None else add(cls)
+
+
+def _alias(owner: str, old: str, new: str) -> property:
+    message = (f'{owner}.{old} is deprecated since {RENAMED_IN} (removed in {REMOVED_IN}): '
+               f'use {new}')
+
+    def get(self):
+        warnings.warn(message, FieldDeprecationWarning, stacklevel=2)
+        return getattr(self, new)
+    get.__doc__ = f'Deprecated alias of :attr:`{new}`.'
+    return property(get)
 
 
 class InputError(ValueError):
@@ -34,19 +86,20 @@ class InputError(ValueError):
         self.index = index
 
 
+@deprecated_aliases(renames={'time': 'time_s'})
 @dataclass(frozen=True)
 class PedalCycle:
     """Driver inputs, held (zero-order) between samples.
 
     Attributes
     ----------
-    time : seconds from the start, strictly increasing, first sample at >= 0.
+    time_s : seconds from the start, strictly increasing, first sample at >= 0.
     throttle, brake : pedal positions 0..1.
     gear : 0 neutral, 1..N (in ``auto`` mode any positive value means drive).
     road_grade : rise/run, positive uphill.
     """
 
-    time: np.ndarray
+    time_s: np.ndarray
     throttle: np.ndarray
     brake: np.ndarray
     gear: np.ndarray
@@ -61,18 +114,18 @@ class PedalCycle:
                 raise InputError(f'pedal cycle column {name!r} must be one-dimensional')
             arrays[name] = arr
             object.__setattr__(self, name, arr)
-        n = len(arrays['time'])
+        n = len(arrays['time_s'])
         if n == 0:
             raise InputError('pedal cycle is empty: no samples')
         for name, arr in arrays.items():
             if len(arr) != n:
                 raise InputError(f'pedal cycle column {name!r} has {len(arr)} samples, '
                                  f'time has {n}')
-        for name in ('time', 'throttle', 'brake', 'road_grade'):
+        for name in ('time_s', 'throttle', 'brake', 'road_grade'):
             bad = np.flatnonzero(~np.isfinite(arrays[name]))
             if bad.size:
                 raise InputError(f'{name} is not finite at sample {bad[0]}', int(bad[0]))
-        t = arrays['time']
+        t = arrays['time_s']
         if t[0] < 0:
             raise InputError(f'time must start at >= 0 s, got {t[0]:g}', 0)
         bad = np.flatnonzero(np.diff(t) <= 0)
@@ -93,7 +146,7 @@ class PedalCycle:
 
     @property
     def duration_s(self) -> float:
-        return float(self.time[-1])
+        return float(self.time_s[-1])
 
     def check_gears(self, n_gears: int, mode: str) -> None:
         """In manual mode every gear must exist on the gearbox."""
@@ -108,36 +161,38 @@ class PedalCycle:
         return {name: getattr(self, name) for name in INPUT_COLUMNS}
 
 
+@deprecated_aliases
 @dataclass(frozen=True)
 class SimResult:
-    """Simulator outputs sampled at the output rate (SI units, the CSV columns).
+    """Simulator outputs sampled at the output rate (SI units; the fields are the channels).
 
-    ``front_wheel_speed``/``rear_wheel_speed`` (rad/s), per axle ``front_slip``/``rear_slip``,
-    ``front_tyre_force``/``rear_tyre_force`` (N, the axle's ground force) and
-    ``front_normal_load``/``rear_normal_load`` (N), and ``energy`` (J, cumulative terms of the
-    balance, see :mod:`vehicle_longdyn.physics.model`) come along for analyses, and the
-    energy channels: ``fuel_rate_g_per_s`` and the cumulative ``fuel_g`` (0 without a fuel
-    model), ``battery_power_w`` (terminal power, positive discharging) and ``battery_soc``
-    (an electric powertrain's; 0 otherwise).
+    The result CSV's columns (:data:`OUTPUT_COLUMNS`), then per axle
+    ``front_wheel_speed_rad_per_s`` / ``rear_wheel_speed_rad_per_s``, ``front_slip`` /
+    ``rear_slip``, ``front_tyre_force_n`` / ``rear_tyre_force_n`` (the axle's ground force)
+    and ``front_normal_load_n`` / ``rear_normal_load_n``, and ``energy`` (J, cumulative terms
+    of the balance, see :mod:`vehicle_longdyn.physics.model`) come along for analyses, and
+    the energy channels: ``fuel_rate_g_per_s`` and the cumulative ``fuel_g`` (0 without a
+    fuel model), ``battery_power_w`` (terminal power, positive discharging) and
+    ``battery_soc`` (an electric powertrain's; 0 otherwise).
     """
 
-    time: np.ndarray
-    speed: np.ndarray
-    wheel_speed: np.ndarray
-    tractive_force: np.ndarray
+    time_s: np.ndarray
+    speed_m_per_s: np.ndarray
+    wheel_speed_rad_per_s: np.ndarray
+    tractive_force_n: np.ndarray
     slip: np.ndarray
-    engine_speed: np.ndarray
+    engine_speed_rad_per_s: np.ndarray
     gear: np.ndarray
-    distance: np.ndarray
-    acceleration: np.ndarray
-    front_wheel_speed: np.ndarray = field(default=None)
-    rear_wheel_speed: np.ndarray = field(default=None)
+    distance_m: np.ndarray
+    acceleration_m_per_s2: np.ndarray
+    front_wheel_speed_rad_per_s: np.ndarray = field(default=None)
+    rear_wheel_speed_rad_per_s: np.ndarray = field(default=None)
     front_slip: np.ndarray = field(default=None)
     rear_slip: np.ndarray = field(default=None)
-    front_tyre_force: np.ndarray = field(default=None)
-    rear_tyre_force: np.ndarray = field(default=None)
-    front_normal_load: np.ndarray = field(default=None)
-    rear_normal_load: np.ndarray = field(default=None)
+    front_tyre_force_n: np.ndarray = field(default=None)
+    rear_tyre_force_n: np.ndarray = field(default=None)
+    front_normal_load_n: np.ndarray = field(default=None)
+    rear_normal_load_n: np.ndarray = field(default=None)
     energy: Dict[str, float] = field(default_factory=dict)
     fuel_rate_g_per_s: np.ndarray = field(default=None)
     fuel_g: np.ndarray = field(default=None)
@@ -160,4 +215,4 @@ class SimResult:
         return dict.fromkeys(RESULT_CHANNELS).keys()
 
     def __len__(self):
-        return len(self.time)
+        return len(self.time_s)

@@ -183,7 +183,7 @@ def drive_cycle_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> 
                           physics_rate_hz=config.simulation.physics_rate_hz)
     res = drive_cycle(config, options['time_s'], options['speed_m_per_s'], params=params)
     rep = res.report
-    out = {'duration_s': float(res.time[-1]), 'distance_m': res.distance_m,
+    out = {'duration_s': float(res.time_s[-1]), 'distance_m': res.distance_m,
            'rms_error_m_per_s': rep.rms_error_m_per_s,
            'max_error_m_per_s': rep.max_error_m_per_s,
            'violation_count': rep.violation_count,
@@ -232,12 +232,12 @@ def coastdown_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Di
         cfg = config_from_flat(flat, config)
         res = simulate(cfg, constant_inputs(duration, gear=0, road_grade=grade * direction),
                        physics_rate_hz=config.simulation.physics_rate_hz, output_rate_hz=rate)
-        below = np.flatnonzero(res.speed < v1)
-        end = int(below[0]) if below.size else res.speed.size
-        v = res.speed[:end] + rng.normal(0.0, sd_v, end)
-        w = res.wheel_speed[:end] + rng.normal(0.0, sd_v / r, end)
-        f = res.tractive_force[:end] + rng.normal(0.0, sd_f, end)
-        runs.append(CoastRun(res.time[:end], v, mass_kg=m, direction=direction,
+        below = np.flatnonzero(res.speed_m_per_s < v1)
+        end = int(below[0]) if below.size else res.speed_m_per_s.size
+        v = res.speed_m_per_s[:end] + rng.normal(0.0, sd_v, end)
+        w = res.wheel_speed_rad_per_s[:end] + rng.normal(0.0, sd_v / r, end)
+        f = res.tractive_force_n[:end] + rng.normal(0.0, sd_f, end)
+        runs.append(CoastRun(res.time_s[:end], v, mass_kg=m, direction=direction,
                              wheel_speed_rad_per_s=w, tractive_force_n=f,
                              label=f'virtual run {k + 1}'))
     # the simulator's tractive_force slows only the rotating parts (coastdown.inertia)
@@ -270,10 +270,10 @@ def replay_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Dict[
     from vehicle_longdyn.physics.model import simulate
     res = simulate(config, options['pedals'], physics_rate_hz=config.simulation.physics_rate_hz,
                    output_rate_hz=options.get('output_rate_hz') or SimSettings().rate_hz)
-    duration = float(res.time[-1])
-    distance = float(res.distance[-1])
+    duration = float(res.time_s[-1])
+    distance = float(res.distance_m[-1])
     out = {'duration_s': duration, 'distance_m': distance,
-           'max_speed_m_per_s': float(np.max(res.speed)),
+           'max_speed_m_per_s': float(np.max(res.speed_m_per_s)),
            'mean_speed_m_per_s': distance / duration if duration > 0 else None}
     out.update(_energies(res.energy))
     out.update(_consumption(config, res.energy, distance))

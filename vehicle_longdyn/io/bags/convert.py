@@ -32,9 +32,10 @@ import warnings
 
 import numpy as np
 
-from vehicle_longdyn.interfaces import (BATTERY_POWER_W, BATTERY_SOC, FUEL_G,
-                                        FUEL_RATE_G_PER_S, INPUT_TOPICS, JOINT_NAMES,
-                                        JOINT_STATE, NS_PER_S, ODOMETRY, RESULT_BAG_TOPICS)
+from vehicle_longdyn.interfaces import (ACCELERATION_M_PER_S2, BATTERY_POWER_W, BATTERY_SOC,
+                                        channel_for, DISTANCE_M, FUEL_G, FUEL_RATE_G_PER_S,
+                                        GEAR, INPUT_TOPICS, JOINT_NAMES, JOINT_STATE, NS_PER_S,
+                                        ODOMETRY, RESULT_BAG_TOPICS, SPEED_M_PER_S, TIME_S)
 from vehicle_longdyn.io.bags.reader import bag_info, bag_topics, read_bag
 from vehicle_longdyn.io.bags.schemas import (BagError, BagWarning, CDR_LE, FLOAT64_LE, INT8_LE,
                                              joint_velocities, odom_x, Series, serialize,
@@ -71,7 +72,7 @@ def write_pedal_bag(path, cycle: PedalCycle, *, namespace: str = '/', start_ns: 
     Returns the message count per topic.
     """
     names = {key: topic_name(key, namespace) for key in INPUT_TOPICS}
-    times_ns = _to_ns(cycle.time, start_ns)
+    times_ns = _to_ns(cycle.time_s, start_ns)
     columns = {key: np.asarray(getattr(cycle, key)).tolist() for key in INPUT_TOPICS}
     if len(set(times_ns.tolist())) != len(times_ns):
         raise BagError(path, 'pedal-cycle times closer than 1 ns cannot be stored')
@@ -130,7 +131,7 @@ def read_pedal_bag(path, *, namespace: str = '/', config=None,
     if t0 > union[0]:
         raise BagError(path, f'start_ns = {t0} is after the first pedal message '
                        f'({int(union[0])} ns)')
-    columns = {'time': (union - t0).astype(np.float64) / NS_PER_S}
+    columns = {TIME_S: (union - t0).astype(np.float64) / NS_PER_S}
     for key in INPUT_TOPICS:
         if key not in present:
             columns[key] = np.full(len(union), initial[key])
@@ -148,7 +149,7 @@ def read_pedal_bag(path, *, namespace: str = '/', config=None,
     except InputError as exc:
         where = ''
         if exc.index is not None:
-            where = f' (t = {columns["time"][exc.index]:.3f} s)'
+            where = f' (t = {columns[TIME_S][exc.index]:.3f} s)'
         raise BagError(path, f'{exc}{where}') from None
     return cycle
 
@@ -169,23 +170,23 @@ def write_result_bag(path, result: SimResult, *, namespace: str = '/', start_ns:
 
     Returns the message count per topic.
     """
-    time_s = np.asarray(result.time, dtype=np.float64)
+    time_s = np.asarray(result.time_s, dtype=np.float64)
     times_ns = _to_ns(time_s, start_ns)
     if len(times_ns) and (np.any(np.diff(times_ns) <= 0) or times_ns[0] < 0):
         raise BagError(path, 'result times must increase strictly and start at >= 0 s')
-    wheel = np.asarray(result.wheel_speed, dtype=np.float64)
-    front = wheel if result.front_wheel_speed is None else np.asarray(result.front_wheel_speed)
-    rear = wheel if result.rear_wheel_speed is None else np.asarray(result.rear_wheel_speed)
-    engine = np.asarray(result.engine_speed, dtype=np.float64)
+    wheel = np.asarray(result.wheel_speed_rad_per_s, dtype=np.float64)
+    front, rear = (wheel if w is None else np.asarray(w) for w in
+                   (result.front_wheel_speed_rad_per_s, result.rear_wheel_speed_rad_per_s))
+    engine = np.asarray(result.engine_speed_rad_per_s, dtype=np.float64)
     positions = [_angles(time_s, front), _angles(time_s, rear), _angles(time_s, engine)]
-    floats = {key: np.asarray(getattr(result, key), dtype=np.float64).tolist()
+    floats = {key: np.asarray(getattr(result, channel_for(key)), dtype=np.float64).tolist()
               for key in ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed',
                           'acceleration')}
     gears = np.asarray(result.gear).astype(np.int64)
     if gears.size and (gears.min() < -128 or gears.max() > 127):
         raise BagError(path, 'gear out of Int8 range')
     gear_list = gears.tolist()
-    distance = np.asarray(result.distance, dtype=np.float64).tolist()
+    distance = np.asarray(result.distance_m, dtype=np.float64).tolist()
     speed = floats['speed']
     joint_cols = [p.tolist() for p in positions] + [front.tolist(), rear.tolist(),
                                                     engine.tolist()]
@@ -270,24 +271,25 @@ def read_result_bag(path, *, namespace: str = '/', start_ns: int = 0) -> SimResu
                     raw=[names['odom'], names['joint_states']])
     base = data[names['speed']]
     times_ns = base.times_ns
-    cols = {'time': (times_ns - int(start_ns)).astype(np.float64) / NS_PER_S,
-            'speed': np.asarray(base.values, dtype=np.float64)}
+    cols = {TIME_S: (times_ns - int(start_ns)).astype(np.float64) / NS_PER_S,
+            SPEED_M_PER_S: np.asarray(base.values, dtype=np.float64)}
     for key in ('wheel_speed', 'tractive_force', 'slip', 'engine_speed'):
-        cols[key] = _hold(data[names[key]], times_ns).astype(np.float64)
-    cols['gear'] = _hold(data[names['current_gear']], times_ns).astype(np.int64)
+        cols[channel_for(key)] = _hold(data[names[key]], times_ns).astype(np.float64)
+    cols[GEAR] = _hold(data[names['current_gear']], times_ns).astype(np.int64)
     odom = data[names['odom']]
     distance = Series(odom.times_ns, odom_x(odom.values))
-    cols['distance'] = _hold(distance, times_ns)
+    cols[DISTANCE_M] = _hold(distance, times_ns)
     if 'acceleration' in wanted:
-        cols['acceleration'] = _hold(data[names['acceleration']], times_ns).astype(np.float64)
+        cols[ACCELERATION_M_PER_S2] = _hold(data[names['acceleration']],
+                                            times_ns).astype(np.float64)
     elif len(times_ns) > 1:
-        cols['acceleration'] = np.gradient(cols['speed'], cols['time'])
+        cols[ACCELERATION_M_PER_S2] = np.gradient(cols[SPEED_M_PER_S], cols[TIME_S])
     else:
-        cols['acceleration'] = np.zeros(len(times_ns))
+        cols[ACCELERATION_M_PER_S2] = np.zeros(len(times_ns))
     extra = {channel: _hold(data[names[key]], times_ns).astype(np.float64)
              for key, channel in ENERGY_BAG_TOPICS.items() if key in wanted}
     if FUEL_RATE_G_PER_S in extra and FUEL_G not in extra:
-        rate, t = extra[FUEL_RATE_G_PER_S], cols['time']
+        rate, t = extra[FUEL_RATE_G_PER_S], cols[TIME_S]
         extra[FUEL_G] = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1])
                                                          * np.diff(t))])
     if 'joint_states' in wanted:
@@ -295,8 +297,8 @@ def read_result_bag(path, *, namespace: str = '/', start_ns: int = 0) -> SimResu
         velocities = joint_velocities(js.values, JOINT_NAMES[:2])
         if velocities is not None:
             extra.update(
-                front_wheel_speed=_hold(Series(js.times_ns, velocities[0]), times_ns),
-                rear_wheel_speed=_hold(Series(js.times_ns, velocities[1]), times_ns))
+                front_wheel_speed_rad_per_s=_hold(Series(js.times_ns, velocities[0]), times_ns),
+                rear_wheel_speed_rad_per_s=_hold(Series(js.times_ns, velocities[1]), times_ns))
     return SimResult(**cols, **extra)
 
 
