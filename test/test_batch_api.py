@@ -17,7 +17,7 @@ def sedan_variants(n):
 
 def pedals(throttle, seconds=12.0):
     t = np.arange(0.0, seconds, 0.5)
-    return vl.PedalCycle(time=t, throttle=np.where(t < seconds - 4.0, throttle, 0.0),
+    return vl.PedalCycle(time_s=t, throttle=np.where(t < seconds - 4.0, throttle, 0.0),
                          brake=np.where(t >= seconds - 3.0, 0.3, 0.0),
                          gear=np.where(t < 0.5, 0, 1), road_grade=np.full(t.size, 0.01))
 
@@ -38,9 +38,9 @@ def assert_same_result(a, b):
 
 def assert_same_run(a, b):
     assert_same_result(a.result, b.result)
-    for name in ('time', 'throttle', 'brake', 'gear', 'road_grade'):
+    for name in ('time_s', 'throttle', 'brake', 'gear', 'road_grade'):
         np.testing.assert_array_equal(getattr(a.pedals, name), getattr(b.pedals, name))
-    np.testing.assert_array_equal(a.drive.speed, b.drive.speed)
+    np.testing.assert_array_equal(a.drive.speed_m_per_s, b.drive.speed_m_per_s)
     assert a.trace.rms_error_m_per_s == b.trace.rms_error_m_per_s
     assert a.drive.distance_m == b.drive.distance_m
 
@@ -105,8 +105,8 @@ def test_batch_mistakes_are_one_line_naming_the_item():
                                              'such params file'):
         vl.simulate_many([configs[0], 'no_such_car.yaml'], pedals(0.2))
     bad_gear = pedals(0.5)
-    bad_gear = vl.PedalCycle(time=bad_gear.time, throttle=bad_gear.throttle,
-                             brake=bad_gear.brake, gear=np.full(bad_gear.time.size, 9),
+    bad_gear = vl.PedalCycle(time_s=bad_gear.time_s, throttle=bad_gear.throttle,
+                             brake=bad_gear.brake, gear=np.full(bad_gear.time_s.size, 9),
                              road_grade=bad_gear.road_grade)
     with pytest.raises(ValueError, match=r'^item 2 of the batch: .*gear'):
         vl.simulate_many(configs[0], [pedals(0.2), pedals(0.3), bad_gear], workers=2)
