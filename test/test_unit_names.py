@@ -167,7 +167,7 @@ def test_coastdown_settings_fields_say_their_unit_and_keep_their_ros_names():
         assert CoastdownSettings.field_name(name) == field
     s = CoastdownSettings(mass_kg=1500.0)
     with pytest.warns(FieldDeprecationWarning, match='CoastdownSettings.mass is deprecated'):
-        assert s.mass_kg == 1500.0
+        assert getattr(s, 'mass') == 1500.0     # the old name, read on purpose
     assert s.procedure_settings().start_speed_m_per_s == s.start_speed_m_per_s
 
 
