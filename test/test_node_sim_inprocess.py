@@ -200,7 +200,7 @@ def test_publish_clock_fast_mode_inputs_and_reset(ros):
     ros.publish_until_matched(bad_gear, Int8(data=12))
     # a burst runs 1 s of sim time (tick_clock.FAST_TICKS_PER_CALLBACK): wait for the outputs
     # of the ticks after the bad inputs to arrive too
-    assert ros.spin_until(lambda: sim._sim.time > 1.0 and speed.last is not None
+    assert ros.spin_until(lambda: sim._sim.time_s > 1.0 and speed.last is not None
                           and gear.last is not None, 60.0)
     assert speed.last.data == 0.0 and gear.last.data == 1
     throttle.publish(Float64(data=1.0))
