@@ -16,7 +16,9 @@ Scheme (docs/model.md)
   ``J w' = T_drive - T_brake - r sum F_x`` (3.136) are advanced together by a linearly
   implicit Euler step: tyre forces are linearised in (v, w) about the start of the step with
   the slip denominator frozen, so the stiff slip coupling is unconditionally stable at 1 ms
-  and 10 ms. Destabilising (negative) tyre slopes past the peak stay explicit.
+  and 10 ms. Destabilising (negative) tyre slopes past the peak stay explicit. The slip
+  tyres' step is :mod:`~vehicle_longdyn.physics.slip_step`, the rigid tyre's
+  :mod:`~vehicle_longdyn.physics.rigid_step`; this module assembles the step around them.
 * Slip uses the kinematic definitions (3.10-3.11) with a floor ``V_EPS`` on the denominator
   (low-speed regularisation), and an optional first-order transient slip with relaxation
   length sigma updated implicitly, relaxing at ``max(|v|, |r w|, V_EPS) / sigma`` (so it never
@@ -40,8 +42,6 @@ Scheme (docs/model.md)
   discrete energy balance close to round-off; the terms accumulate in ``E_*``/``L_*``.
 """
 
-import math
-
 from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import battery as BT
 from vehicle_longdyn.physics import brakes as BR
@@ -49,27 +49,25 @@ from vehicle_longdyn.physics import driveline as DL
 from vehicle_longdyn.physics import fuel as FU
 from vehicle_longdyn.physics import gearbox as GB
 from vehicle_longdyn.physics import road_load as RL
+from vehicle_longdyn.physics import slip_step as SL
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed, finish_engine, gear_logic, gear_ratio
 from vehicle_longdyn.physics.layout import guard_cache, jit, JIT_ENABLED  # noqa: F401
-from vehicle_longdyn.physics.rigid_step import (book_road_and_source, dry_and_viscous,
-                                                dry_share, engaged_drag, rigid_step)
+from vehicle_longdyn.physics.rigid_step import rigid_step
+from vehicle_longdyn.physics.slip_step import slip_step
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import full_load_torque, LIMITER_START  # noqa: F401
 from vehicle_longdyn.physics.sources import source_torque
 from vehicle_longdyn.physics.state import empty_state  # noqa: F401 - re-exported
 from vehicle_longdyn.physics.tyres import common as TC
 
-V_EPS = 0.5       # m/s, floor of the slip denominator (low-speed regularisation)
 V_STOP = 1e-3     # m/s, below this a decelerating vehicle with stopped wheels is at rest
-V_RELAX = 3.0     # m/s, below this the relaxation length shrinks with the speed
-SIGMA_MIN = 0.01  # m, ... down to this (a lag of a few steps keeps 10 ms steps stable)
 # the road load is explicit while dt dF_R/dv <= STIFF_ROAD_LOAD m (a realistic car: ~1e-5);
 # beyond (a 1 kg body in a 100 m/s wind) its speed slopes join the implicit step
 STIFF_ROAD_LOAD = 0.1
-J_MIN = VH.J_MIN
+V_EPS = SL.V_EPS   # re-exported: the slip step's constants (physics/slip_step.py)
 
 
 @jit
@@ -161,9 +159,7 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     throttle = min(max(throttle, 0.0), 1.0)
     brake = min(max(brake, 0.0), 1.0)
     r = p[VH.RADIUS]
-    theta = math.atan(grade)                      # (3.35)
-    cth = math.cos(theta)
-    sth = math.sin(theta)
+    cth, sth = RL.grade_cos_sin(grade)            # (3.35)
     s[ST.NSTEP] += 1.0
     # the pedals as each actuator sees them, after its dead time
     throttle, brake_src, brake = AC.delayed_pedals(p, s, throttle, brake, dt)
@@ -206,8 +202,8 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
         rigid_step(p, tab, s, dt, tw, jpt, ja + jo, b_driven + b_other, f_res, f_rr, f_aero,
                    f_grade, tsrc, n, k_rr, k_aero)
     else:
-        _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
-                   f_aero, f_grade, tsrc, n, k_rr, k_aero)
+        slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
+                  f_aero, f_grade, tsrc, n, k_rr, k_aero)
 
     # ---- coming to rest ----
     v1 = s[ST.V]
@@ -247,291 +243,6 @@ def _set_holding(s, fx, fz_f, fz_r):
     s[ST.SLIPF] = 0.0
     s[ST.SLIPR] = 0.0
     s[ST.ACCEL] = 0.0
-
-
-@jit
-def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel):
-    """Tyre force linearised about the step start: F0, dF/dw, dF/dv, relaxed slip weights.
-
-    ``j_wheel`` is the inertia of the wheel group the axle belongs to: near and past the
-    peak, where the tangent falls below the chord to zero slip, the chord ``F0 / S`` is used
-    instead when the tangent's explicit force would turn that wheel round within the step
-    (``dt r^2 (F0 / S) / (den J) > 1``: a light wheel on a stiff tyre).
-    """
-    r = p[VH.RADIUS]
-    rw = r * w
-    den = max(abs(rw), abs(v), V_EPS)
-    s_kin = (rw - v) / den
-    ds = 1.0
-    if s_kin > 1.0:
-        s_kin = 1.0
-        ds = 0.0
-    elif s_kin < -1.0:
-        s_kin = -1.0
-        ds = 0.0
-    sigma = p[TC.RELAXATION_LENGTH]
-    vel = max(abs(v), abs(rw))
-    k = 0.0
-    if sigma > 0.0:
-        # low-speed treatment: the relaxation length shrinks with the square of the speed below
-        # V_RELAX, so the transient slip tends to the steady one at rest instead of building a
-        # lag (and a lightly damped wheel oscillation) that no real tyre shows there
-        if vel < V_RELAX:
-            sigma = max(sigma * (vel / V_RELAX) ** 2, min(sigma, SIGMA_MIN))
-        k = dt * max(vel, V_EPS) / sigma
-    if sigma > 0.0 and k < 1e300:
-        cw = k / (1.0 + k)
-        st = (s[idx_st] + k * s_kin) / (1.0 + k)
-    else:
-        # no relaxation, or a length so short (5e-324 m) that it relaxes within any step
-        cw = 1.0
-        st = s_kin
-    f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
-    if f0 * st > 0.0 and dfds < f0 / st and \
-            dt * (f0 / st) * cw * ds * r * r > den * j_wheel:
-        dfds = f0 / st
-    dfds = max(dfds, 0.0)        # slopes past the peak stay explicit
-    kw = dfds * cw * ds * r / den
-    kv = -dfds * cw * ds / den
-    return f0, kw, kv, st, cw, ds, den
-
-
-@jit
-def _slip_solve(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv, g1_f0, g1_kw,
-                g1_kv, caps0, caps1):
-    """The linearly implicit step of body and wheel groups for a drive torque ``tw`` at the
-    driven wheels: (dv, dw0, dw1, tb0, tb1), with Coulomb brake locking. Affine in ``tw`` as
-    long as no wheel group changes between locked and turning."""
-    lock0 = w0 == 0.0 and caps0 > 0.0
-    lock1 = (w1 == 0.0 and caps1 > 0.0) or awd
-    tb0 = caps0 * (1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0))
-    tb1 = caps1 * (1.0 if w1 > 0.0 else (-1.0 if w1 < 0.0 else 0.0))
-    no_relock0 = False
-    no_relock1 = False
-    dv = 0.0
-    dw0 = 0.0
-    dw1 = 0.0
-    for _ in range(4):
-        if lock0:
-            a0, b0 = -w0, 0.0
-        else:
-            den0 = j0 / dt + r * g0_kw
-            a0 = (tw - tb0 - r * g0_f0) / den0
-            b0 = -r * g0_kv / den0
-        if lock1:
-            a1, b1 = -w1, 0.0
-        else:
-            den1 = j1 / dt + r * g1_kw
-            a1 = (-tb1 - r * g1_f0) / den1
-            b1 = -r * g1_kv / den1
-        if awd:
-            a1, b1 = 0.0, 0.0
-        coef = m / dt - g0_kv - g1_kv - g0_kw * b0 - g1_kw * b1
-        rhs = g0_f0 + g1_f0 - f_res + g0_kw * a0 + g1_kw * a1
-        dv = rhs / coef
-        dw0 = a0 + b0 * dv
-        dw1 = a1 + b1 * dv
-        changed = False
-        # a braked wheel that would reverse locks instead (Coulomb brake)
-        if not lock0 and caps0 > 0.0 and w0 != 0.0 and (w0 + dw0) * w0 < 0.0 and not no_relock0:
-            lock0 = True
-            changed = True
-        if not awd and not lock1 and caps1 > 0.0 and w1 != 0.0 and (w1 + dw1) * w1 < 0.0 \
-                and not no_relock1:
-            lock1 = True
-            changed = True
-        # a locked wheel stays locked only while the brake can hold it
-        if lock0:
-            lock0, tb0 = BR.hold_locked(tw - r * (g0_f0 + g0_kw * a0 + g0_kv * dv)
-                                        + j0 * w0 / dt, caps0)
-            if not lock0:
-                no_relock0 = True
-                changed = True
-        if lock1 and not awd:
-            lock1, tb1 = BR.hold_locked(-r * (g1_f0 + g1_kw * a1 + g1_kv * dv)
-                                        + j1 * w1 / dt, caps1)
-            if not lock1:
-                no_relock1 = True
-                changed = True
-        if not changed:
-            break
-    if awd:
-        dw1 = dw0
-        tb1 = 0.0
-    return dv, dw0, dw1, tb0, tb1
-
-
-@jit
-def _groups(d, f0f, kwf, kvf, f0r, kwr, kvr):
-    """Tyre terms of group 0 (driven) and group 1 (the other axle, none with all-wheel
-    drive) from the front and rear axles' linearised forces."""
-    if d < 0.5:
-        return f0f, kwf, kvf, f0r, kwr, kvr
-    if d < 1.5:
-        return f0r, kwr, kvr, f0f, kwf, kvf
-    return f0f + f0r, kwf + kwr, kvf + kvr, 0.0, 0.0, 0.0
-
-
-@jit
-def _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1):
-    """Front and rear tyre forces applied over the step by the linearised model."""
-    if d < 0.5:
-        return f0f + kwf * dw0 + kvf * dv, f0r + kwr * dw1 + kvr * dv
-    if d < 1.5:
-        return f0f + kwf * dw1 + kvf * dv, f0r + kwr * dw0 + kvr * dv
-    return f0f + kwf * dw0 + kvf * dv, f0r + kwr * dw0 + kvr * dv
-
-
-@jit
-def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw,
-                  g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o):
-    """:func:`_slip_solve` for a drive torque ``tw`` in the driveline's form (drag included):
-    the viscous drag implicit (inertia ``K dt``), the dry drag and an absorbing source torque
-    as dry friction with the brakes
-    (:func:`~vehicle_longdyn.physics.rigid_step.dry_and_viscous`). Returns the solution and
-    ``(t_in, c_dry, c_src)``."""
-    t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
-    dv, dw0, dw1, tb0, tb1 = _slip_solve(m, r, dt, t_in, f_res, awd, w0, w1, j0 + drag_k * dt,
-                                         j1, g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv,
-                                         b_d + c_dry + c_src, b_o)
-    return dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src
-
-
-@jit
-def _slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
-               f_grade, tsrc, n, k_rr, k_aero):
-    """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.
-
-    A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
-    tyre on a light wheel) is held at the peak for the step (re-solved with that axle's force
-    constant): no tyre pushes harder than its grip. ``k_rr``, ``k_aero``: the road load's
-    speed slopes taken implicitly (0: explicit), as mass ``dt k`` of the body.
-    """
-    m = p[VH.MASS] + dt * (k_rr + k_aero)
-    r = p[VH.RADIUS]
-    d = p[VH.DRIVEN]
-    v = s[ST.V]
-    awd = d > 1.5
-    # group 0 = driven, group 1 = the other axle (absent with all-wheel drive)
-    if d < 0.5:
-        w0, w1 = s[ST.WF], s[ST.WR]
-    elif d < 1.5:
-        w0, w1 = s[ST.WR], s[ST.WF]
-    else:
-        w0, w1 = s[ST.WF], s[ST.WF]
-    j0 = max(ja + jpt, J_MIN)
-    j1 = max(jo, J_MIN)
-    drag_d, drag_k = engaged_drag(p, tab, s, n)
-    j_front = j1 if d > 0.5 and d < 1.5 else j0
-    j_rear = j0 if d > 0.5 else j1
-    f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(p, s, ST.STF, s[ST.WF], v, fz_f,
-                                                   p[VH.TYRES_FRONT], dt, j_front)
-    f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(p, s, ST.STR, s[ST.WR], v, fz_r,
-                                                    p[VH.TYRES_REAR], dt, j_rear)
-    peak_f = TY.axle_peak(p, fz_f, p[VH.TYRES_FRONT])
-    peak_r = TY.axle_peak(p, fz_r, p[VH.TYRES_REAR])
-    for _ in range(3):
-        g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
-        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
-            m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
-            g1_f0, g1_kw, g1_kv, b_d, b_o)
-        fxf, fxr = _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1)
-        over = False
-        if abs(fxf) > peak_f and (kwf != 0.0 or kvf != 0.0):
-            f0f, kwf, kvf = math.copysign(peak_f, fxf), 0.0, 0.0
-            over = True
-        if abs(fxr) > peak_r and (kwr != 0.0 or kvr != 0.0):
-            f0r, kwr, kvr = math.copysign(peak_r, fxr), 0.0, 0.0
-            over = True
-        if not over:
-            break
-    g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
-    if over:
-        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
-            m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
-            g1_f0, g1_kw, g1_kv, b_d, b_o)
-    w_lim = p[SC.MAX_SPEED]
-    if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and n * (w0 + dw0) > w_lim:
-        # implicit rev limiter: the fuel cut (closed-throttle torque) or, if that already
-        # holds the engine below its limit, the drive torque that ends the step exactly at it
-        gear = int(s[ST.GEAR])
-        t_cut = source_torque(p, tab, 0.0, 0.0, n * w0, n, 0.0)
-        tw_cut = DL.wheel_torque(p, tab, gear, n, t_cut, w0)
-        if tw_cut < tw:
-            c = _solve_driven(m, r, dt, tw_cut, drag_d, drag_k, f_res, awd, w0, w1, j0, j1,
-                              g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
-            we_cut = n * (w0 + c[1])
-            if we_cut >= w_lim:
-                tw, tsrc = tw_cut, t_cut
-                dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = c
-            else:
-                lam = (w_lim - we_cut) / (n * (w0 + dw0) - we_cut)
-                tw = tw_cut + lam * (tw - tw_cut)
-                tsrc = DL.source_torque_for(p, tab, gear, n, tw, w0)
-                dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
-                    m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw,
-                    g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
-    # the dry friction applied on the driven group, shared by capacity (brakes, driveline
-    # drag, an absorbing source) and the drive torque the wheels actually received
-    tb0_brake = tb0
-    if c_dry + c_src > 0.0 or drag_k > 0.0:
-        share = dry_share(tb0, b_d + c_dry + c_src)
-        if c_dry + c_src > 0.0:
-            tb0_brake = share * b_d
-        tw = t_in - drag_k * dw0 - (c_dry + c_src) * share
-        if c_src > 0.0:
-            tsrc = tsrc * share
-    s[ST.TE] = tsrc
-    f_rr += k_rr * dv                # the road load applied over the step
-    f_aero += k_aero * dv
-    v1 = v + dv
-    w0n = w0 + dw0
-    w1n = w1 + dw1
-    v_mid = 0.5 * (v + v1)
-    w0m = 0.5 * (w0 + w0n)
-    w1m = 0.5 * (w1 + w1n)
-    # forces actually applied over the step (linearised), per axle
-    if d < 0.5:
-        wfm, wrm = w0m, w1m
-        fxf = f0f + kwf * dw0 + kvf * dv
-        fxr = f0r + kwr * dw1 + kvr * dv
-        s[ST.WF], s[ST.WR] = w0n, w1n
-    elif d < 1.5:
-        wfm, wrm = w1m, w0m
-        fxf = f0f + kwf * dw1 + kvf * dv
-        fxr = f0r + kwr * dw0 + kvr * dv
-        s[ST.WF], s[ST.WR] = w1n, w0n
-    else:
-        wfm, wrm = w0m, w0m
-        fxf = f0f + kwf * dw0 + kvf * dv
-        fxr = f0r + kwr * dw0 + kvr * dv
-        s[ST.WF], s[ST.WR] = w0n, w0n
-    # relaxed slip state (implicit update with the end-of-step kinematic slip)
-    _relax(p, s, ST.STF, stf, cwf, dsf, denf, dw0 if d < 0.5 or d > 1.5 else dw1, dv)
-    _relax(p, s, ST.STR, str_, cwr, dsr, denr, dw1 if d < 0.5 else dw0, dv)
-    s[ST.V] = v1
-    s[ST.X] += v_mid * dt
-    s[ST.ANG_F] += wfm * dt
-    s[ST.ANG_R] += wrm * dt
-    s[ST.ACCEL] = dv / dt
-    s[ST.FXF] = fxf
-    s[ST.FXR] = fxr
-    # the published slip is the one the force was computed from: the (relaxed) slip with the
-    # regularised denominator, so F = n F(S, Fz / n) holds and S is 0 at rest
-    s[ST.SLIPF] = s[ST.STF]
-    s[ST.SLIPR] = s[ST.STR]
-    # energy over the step, mid-point powers
-    s[ST.L_BR] += (tb0_brake * w0m + tb1 * w1m) * dt
-    s[ST.L_TY] += (fxf * (r * wfm - v_mid) + fxr * (r * wrm - v_mid)) * dt
-    book_road_and_source(p, s, dt, v_mid, w0m, f_rr, f_aero, f_grade, tw, tsrc, n)
-
-
-@jit
-def _relax(p, s, idx, st_start, cw, ds, den, dw, dv):
-    """Store the transient slip at the end of the step (consistent with the force used)."""
-    r = p[VH.RADIUS]
-    st = st_start + cw * ds * (r * dw - dv) / den
-    s[idx] = min(1.0, max(-1.0, st))
 
 
 @jit

@@ -51,10 +51,21 @@ def slopes(p, v, cth):
 
 
 @jit
+def grade_cos_sin(grade):
+    """``(cos theta, sin theta)`` of the grade angle ``theta = atan(grade)`` (3.35), in the
+    exact algebraic form ``1 / sqrt(1 + g^2)``, ``g / sqrt(1 + g^2)`` (no trigonometric call:
+    the step's cheapest exact form; equal to the trigonometric values to rounding)."""
+    if abs(grade) > 1e150:      # g^2 would overflow: 1 / |g| and the sign, to rounding
+        return 1.0 / abs(grade), math.copysign(1.0, grade)
+    q = 1.0 / math.sqrt(1.0 + grade * grade)
+    return q, grade * q
+
+
+@jit
 def total(p, v, grade):
     """F_R = F_RR + F_A + F_G on a grade (rise/run), N (3.37)."""
-    theta = math.atan(grade)                                 # (3.35)
-    f_rr, f_aero, f_grade = forces(p, v, math.cos(theta), math.sin(theta))
+    cth, sth = grade_cos_sin(grade)                          # (3.35)
+    f_rr, f_aero, f_grade = forces(p, v, cth, sth)
     return f_rr + f_aero + f_grade
 
 
@@ -85,9 +96,8 @@ def coefficient_road_load_n(speed_m_per_s, *, a_n, b_n_s_per_m, c_n_s2_per_m2, w
     out = np.empty(v.shape)
     flat_v, flat_g, res = v.ravel(), gr.ravel(), out.ravel()
     for i in range(res.size):
-        theta = math.atan(flat_g[i])
+        cth, sth = grade_cos_sin(float(flat_g[i]))
         f_rr, f_aero, f_grade = road_load_terms(float(flat_v[i]), wind_m_per_s, a_n,
-                                                b_n_s_per_m, c_n_s2_per_m2, weight_n,
-                                                math.cos(theta), math.sin(theta))
+                                                b_n_s_per_m, c_n_s2_per_m2, weight_n, cth, sth)
         res[i] = f_rr + f_aero + f_grade
     return out if out.ndim else float(out)

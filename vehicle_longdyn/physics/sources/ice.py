@@ -20,10 +20,11 @@ from vehicle_longdyn.physics.sources.common import IDLE, INERTIA, LAUNCH, LIMITE
 
 NAME = 'ice'
 PARAMETER_GROUP = 'engine'
-(WOT_KIND, WOT_OFF, WOT_N, PART_THROTTLE, MT_A, MT_B, MT_C, MT_D, MAP_OFF, MAP_NT, MAP_NS,
- K0, K1) = PARAMS.allocate('engine', 'wot_kind', 'wot_offset', 'wot_n', 'part_throttle',
-                           'mt_a', 'mt_b', 'mt_c', 'mt_d', 'map_offset', 'map_n_throttle',
-                           'map_n_speed', 'friction_k0', 'friction_k1')
+(WOT_KIND, WOT_OFF, WOT_N, PART_THROTTLE, MT_A, MT_B, MT_C, MT_D, MT_LOG0, MAP_OFF, MAP_NT,
+ MAP_NS, K0, K1) = PARAMS.allocate('engine', 'wot_kind', 'wot_offset', 'wot_n', 'part_throttle',
+                                   'mt_a', 'mt_b', 'mt_c', 'mt_d', 'mt_log_factor_closed',
+                                   'map_offset', 'map_n_throttle', 'map_n_speed', 'friction_k0',
+                                   'friction_k1')
 PART_THROTTLE_CODES = {'linear': 0.0, 'mt': 1.0, 'map': 2.0}
 MT_LOG_LIMIT = 700.0   # exp(709.8) is the largest double: refuse a factor beyond e^700
 
@@ -85,6 +86,7 @@ def pack_curves(config, p, tab):
         tab.extend(pchip_slopes(x, y))
     p[PART_THROTTLE] = PART_THROTTLE_CODES[eng.part_throttle]
     p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b_per_percent, eng.mt_c_rpm, eng.mt_d_rpm
+    p[MT_LOG0] = math.log1p(math.exp(eng.mt_a))     # ln(1 + e^A): the closed-throttle factor
     p[MAP_OFF] = len(tab)
     p[MAP_NT] = len(eng.map_throttles)
     p[MAP_NS] = len(eng.map_speeds_rpm)
@@ -144,10 +146,11 @@ def torque(p, tab, throttle, w):
         # mt: T_mt = T_WOT [1 + exp(A - B th%)]^((C - rpm)/D) (part-load tests), shifted
         # linearly in throttle so that closed throttle is exactly the motoring torque:
         # T = T_mt(th) - (1 - th) (T_mt(0) - T_closed)
+        # (x^y as exp(y ln x), ln(1 + e^A) of closed throttle packed once: no pow per step)
         wot = wot_torque(p, tab, w)
         expo = (p[MT_C] - w * RAD_PER_S_TO_RPM) / p[MT_D]
-        t_mt = wot * (1.0 + math.exp(p[MT_A] - p[MT_B] * 100.0 * throttle)) ** expo
-        t_mt0 = wot * (1.0 + math.exp(p[MT_A])) ** expo
+        t_mt = wot * math.exp(expo * math.log1p(math.exp(p[MT_A] - p[MT_B] * 100.0 * throttle)))
+        t_mt0 = wot * math.exp(expo * p[MT_LOG0])
         t = t_mt - (1.0 - throttle) * (t_mt0 - closed_throttle_torque(p, w))
     else:               # map: bilinear throttle x speed table (includes motoring)
         off = int(p[MAP_OFF])
