@@ -3,7 +3,16 @@ Magic Formula tyre, auto gear, varying grade, 1 kHz physics. Prints the real-tim
 peak memory; also the pure-Python path on a slice (same numbers, the speed-up of the JIT).
 
 Run: python benchmarks/bench_physics.py   (no asserts on time: shared, noisy machines)
+
+``--against DIR`` compares this source tree with another checkout of the package (e.g. a
+``git worktree`` of an older commit) in one run: the timed 1800 s run in a fresh process per
+tree, alternately A B A B (``--rounds``, default 5), and prints each tree's median real-time
+factor (wall and CPU) and the ratio, so a change of the kernel is measured against its base
+under the same load.
 """
+
+import argparse
+import statistics
 
 import os
 import pathlib
@@ -38,7 +47,52 @@ def random_cycle(duration_s, seed=SEED, hold_s=4.0):
     return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
 
 
-def main():
+def timed_run():
+    """One timed 1800 s run after the compile/cache load: (wall s, CPU s)."""
+    cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(str(ROOT / 'config/sedan.yaml')))
+    simulate(cfg, random_cycle(5.0))
+    cycle = random_cycle(DURATION_S)
+    t0, c0 = time.perf_counter(), time.process_time()
+    simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def against(other, rounds):
+    """A B A B: this tree and ``other`` in fresh processes; print medians and the ratio."""
+    trees = {'this': ROOT, 'other': pathlib.Path(other).resolve()}
+    code = ('import sys; sys.path.insert(0, sys.argv[1]); '
+            'from benchmarks.bench_physics import timed_run; print(*timed_run())')
+    for tree in trees.values():      # compile (or load the cache) of each tree once
+        subprocess.run([sys.executable, '-c', code.replace('timed_run()', '(0, 0)'),
+                        str(tree)], check=True, capture_output=True, cwd=tree)
+    runs = {name: [] for name in trees}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            out = subprocess.run([sys.executable, '-c', code, str(tree)], check=True,
+                                 capture_output=True, text=True, cwd=tree)
+            runs[name].append(tuple(float(x) for x in out.stdout.split()))
+    print(f'physics A/B: {DURATION_S:.0f} s cycle, 1 kHz, MF tyre, sedan (auto); '
+          f'{rounds} rounds alternating, a fresh process per run; load average '
+          f'{os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)')
+    rtf = {}
+    for name, tree in trees.items():
+        wall = statistics.median(w for w, _ in runs[name])
+        cpu = statistics.median(c for _, c in runs[name])
+        rtf[name] = (DURATION_S / wall, DURATION_S / cpu)
+        print(f'  {name:5s} {str(tree):50s} real-time factor {rtf[name][0]:7.0f} x wall, '
+              f'{rtf[name][1]:7.0f} x CPU (median)')
+    print(f'  this / other: {rtf["this"][0] / rtf["other"][0]:.3f} wall, '
+          f'{rtf["this"][1] / rtf["other"][1]:.3f} CPU')
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--against', metavar='DIR', help='another checkout to compare with (A/B)')
+    ap.add_argument('--rounds', type=int, default=5, help='A/B rounds (default 5)')
+    args = ap.parse_args(argv)
+    if args.against:
+        against(args.against, max(args.rounds, 1))
+        return
     cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(str(ROOT / 'config/sedan.yaml')))
     cycle = random_cycle(DURATION_S)
     t0 = time.perf_counter()
@@ -58,11 +112,14 @@ def main():
     print(f'  compile/cache load      {compile_s:8.2f} s')
     print(f'  wall (best of 3)        {wall:8.3f} s   (runs: '
           + ', '.join(f'{w:.3f}' for w in walls) + ')')
-    print(f'  real-time factor        {DURATION_S / wall:8.0f} x   (wall clock; goal >= 1000 x)')
+    print(f'  real-time factor        {DURATION_S / wall:8.0f} x   (wall clock; goal >= 5000 x, '
+          'issue 13)')
     print(f'  real-time factor (CPU)  {DURATION_S / cpu:8.0f} x   (simulated s per CPU s of '
           f'this one-threaded process: what one core delivers when the machine is shared)')
     print(f'  load average            {os.getloadavg()[0]:8.2f}     ({os.cpu_count()} cores)')
-    print(f'  steps per second        {DURATION_S * 1000.0 / wall:8.3g}')
+    print(f'  steps per second        {DURATION_S * 1000.0 / wall:8.3g}     ('
+          f'{wall / (DURATION_S * 1000.0) * 1e6:.3f} us per step wall, '
+          f'{cpu / (DURATION_S * 1000.0) * 1e6:.3f} CPU; goal <= 0.2)')
     print(f'  peak RSS                {peak_mib:8.1f} MiB')
     print(f'  distance {res.distance_m[-1] / 1000:.2f} km, max speed '
           f'{res.speed_m_per_s.max() * 3.6:.1f} '
