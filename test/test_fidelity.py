@@ -176,6 +176,10 @@ def test_a_tyre_load_beyond_the_coefficients_range_is_refused_at_load_time():
     ({'tyre.mf_a3': 0.0, 'tyre.mf_a4': 0.0}, 'tyre.mf_a4 = 0.0 is invalid: allowed BCD'),
     ({'tyre.mf_a8': 1.0, 'tyre.mf_a7': 0.5}, 'tyre.mf_a8 = 1.0 is invalid: allowed E'),
     ({'tyre.mf_a2': -10.0}, 'valid range none (a2 <= 0)'),
+    # exp(-a5 Fz) = exp(190) at 19 kN: C_x / Fz ~ 1e83 (the kernel fuzz's division by zero)
+    ({'tyre.mf_a5': -10.0, 'vehicle.mass': 4000.0},
+     'tyre.mf_a5 = -10.0 is invalid: allowed a slip stiffness 100 BCD / Fz <= 1000'),
+    ({'tyre.mf_a4': 12000.0}, 'tyre.mf_a4 = 12000.0 is invalid: allowed a slip stiffness'),
     ({'engine.mt_c': 30000.0, 'engine.mt_d': 1.0}, 'engine.mt_a = 4.0 is invalid'),
 ])
 def test_parameter_combinations_that_break_the_model_are_refused(flat, fragment):

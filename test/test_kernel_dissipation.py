@@ -9,7 +9,8 @@ hand calculations written out here.
   (the explicit step's factor ``1 - dt K / (r^2 m)`` goes negative at 100 Hz here), and it
   converges to ``v0 exp(-K t / (r^2 m))``.
 * Engine braking is dry friction too: a light car in gear with a huge closed-throttle torque
-  stops and never rolls backwards.
+  stops and never rolls backwards; with brush tyres it slides and then creeps exactly as the
+  closed forms say, and no tyre pushes against its own slip.
 * A tyre never pushes harder than its peak ``n D(Fz / n)``, whatever the torque step.
 * The brush tyre at the smallest friction the ranges allow gives finite forces.
 """
@@ -107,6 +108,70 @@ def test_engine_braking_on_a_light_car_stops_it_and_never_rolls_it_back(tyre, ra
         # wheels up again and the car creeps to rest on the regularised slip
         assert res.speed_m_per_s[-1] < 0.2
     scale = 0.5 * c.vehicle.mass_kg * 10.0 ** 2 + abs(res.energy['source'])
+    assert energy_residual(res.energy) < 1e-9 * scale
+
+
+def _brush_force_n(mu, c, fz, sigma):
+    """One brush tyre, parabolic pressure (Pacejka ch. 3), written out here: theta = c / 3 mu,
+    F = c Fz sigma (1 - theta |sigma| + theta^2 sigma^2 / 3) up to sliding, mu Fz beyond."""
+    theta = c / (3.0 * mu)
+    a = abs(sigma)
+    if theta * a >= 1.0:
+        return math.copysign(mu * fz, sigma)
+    return c * fz * sigma * (1.0 - theta * a + theta * theta * a * a / 3.0)
+
+
+@pytest.mark.parametrize('rate', (100.0, 1000.0))
+def test_brush_engine_braking_on_a_light_car_stops_it_without_rolling_back(rate):
+    """5 kg FWD sedan, brush tyres, first gear, closed throttle, motoring torque 1e4 N m, no
+    road load: the engine locks the front wheels, the rear wheels (1.5 kg m^2, heavier than
+    the car at the rim) keep spinning and push. By hand, with phi the static front share,
+    mu the brush friction, h / L the load transfer:
+
+    * both axles sliding: ``m a = mu (Fz_r - Fz_f)``, ``Fz_f = m g phi - m a h / L``, so
+      ``a = mu g (1 - 2 phi) / (1 - 2 mu h / L)``; the rear wheel ``J w' = -r mu Fz_r``;
+    * then the locked front tyre holds against the rear's ``mu m g (1 - phi)`` on its
+      regularised slip ``S = (r w - v) / V_EPS`` (V_EPS = 0.5 m/s, docs/model.md): the car
+      creeps at the speed where the brush force at ``sigma = S / (1 + S)`` equals that;
+    * the car never rolls back, and no tyre pushes against its own slip
+      (``F (r w - v) >= 0``: the relaxed slip lagging through zero did, 0.05 m/s backwards).
+    """
+    c = cfg('sedan', **{'vehicle.mass': 5.0, 'engine.friction_k0': 1e4, 'tyre.model': 'brush',
+                        'initial.speed': 10.0, 'initial.gear': 1, 'engine.idle_rpm': 0.0,
+                        'engine.launch_rpm': 0.0, 'engine.fuel_model': 'none',
+                        'rolling_resistance.f0': 0.0, 'rolling_resistance.f1': 0.0,
+                        'vehicle.drag_coefficient': 0.0})
+    res = coast(c, rate, seconds=3.0)
+    veh, g, r = c.vehicle, c.environment.gravity_m_per_s2, c.vehicle.wheel_radius_m
+    m, phi, hl = veh.mass_kg, veh.front_axle_load_fraction, veh.cg_height_m / veh.wheelbase_m
+    mu, stiff = c.tyre.brush_mu, c.tyre.brush_slip_stiffness
+    assert np.all(res.speed >= 0.0), res.speed.min()
+    a = mu * g * (1.0 - 2.0 * phi) / (1.0 - 2.0 * mu * hl)
+    sliding = (res.speed > 1.0) & (res.time > 0.5)   # the rear slides from ~0.3 s on
+    assert sliding.sum() > 1.5 * rate
+    np.testing.assert_allclose(res.acceleration[sliding], a, rtol=1e-6)
+    fz_r = m * g * (1.0 - phi) + m * a * hl
+    w_dot = -r * mu * fz_r / c.wheels.rear_axle_inertia_kg_m2
+    np.testing.assert_allclose(np.diff(res.rear_wheel_speed)[sliding[1:]] * rate, w_dot,
+                               rtol=1e-6)
+    # the creep: front brush force at the regularised slip = the rear's sliding force
+    push = mu * m * g * (1.0 - phi)
+    lo, hi = 0.0, 1.0                       # |S| by bisection
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _brush_force_n(mu, stiff, m * g * phi, mid / (1.0 - mid)) < push:
+            lo = mid
+        else:
+            hi = mid
+    # v = r w - V_EPS S; the engine's dry friction lets the front wheel tick (0 and a few
+    # 1e-4 rad/s on alternate steps): its mean over the last 0.1 s
+    v_creep = 0.5 * lo + r * np.mean(res.front_wheel_speed[-int(rate) // 10:])
+    assert res.speed[-1] == pytest.approx(v_creep, rel=1e-2)
+    assert res.rear_wheel_speed[-1] * r > 10.0 * res.speed[-1]      # the rear still slides
+    for f, w in ((res.front_tyre_force, res.front_wheel_speed),
+                 (res.rear_tyre_force, res.rear_wheel_speed)):
+        assert np.all(f * (r * w - res.speed) >= -1e-9)
+    scale = 0.5 * m * 10.0 ** 2 + abs(res.energy['source'])
     assert energy_residual(res.energy) < 1e-9 * scale
 
 

@@ -30,13 +30,15 @@ J_MIN = VH.J_MIN
 
 
 @jit
-def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel):
+def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
     """Tyre force linearised about the step start: F0, dF/dw, dF/dv, relaxed slip weights.
 
     ``j_wheel`` is the inertia of the wheel group the axle belongs to: near and past the
     peak, where the tangent falls below the chord to zero slip, the chord ``F0 / S`` is used
     instead when the tangent's explicit force would turn that wheel round within the step
-    (``dt r^2 (F0 / S) / (den J) > 1``: a light wheel on a stiff tyre).
+    (``dt r^2 (F0 / S) / (den J) > 1``: a light wheel on a stiff tyre). ``mode`` 0: the
+    relaxed slip; 1: the kinematic slip itself (no lag); 2: that on the chord (see
+    :func:`slip_step`).
     """
     r = p[VH.RADIUS]
     rw = r * w
@@ -59,7 +61,7 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel):
         if vel < V_RELAX:
             sigma = max(sigma * (vel / V_RELAX) ** 2, min(sigma, SIGMA_MIN))
         k = dt * max(vel, V_EPS) / sigma
-    if sigma > 0.0 and k < 1e300:
+    if mode == 0 and sigma > 0.0 and k < 1e300:
         cw = k / (1.0 + k)
         st = (s[idx_st] + k * s_kin) / (1.0 + k)
     else:
@@ -68,7 +70,7 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel):
         st = s_kin
     f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
     if f0 * st > 0.0 and dfds < f0 / st and \
-            dt * (f0 / st) * cw * ds * r * r > den * j_wheel:
+            (mode == 2 or dt * (f0 / st) * cw * ds * r * r > den * j_wheel):
         dfds = f0 / st
     dfds = max(dfds, 0.0)        # slopes past the peak stay explicit
     kw = dfds * cw * ds * r / den
@@ -184,8 +186,15 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
 
     A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
     tyre on a light wheel) is held at the peak for the step (re-solved with that axle's force
-    constant): no tyre pushes harder than its grip. ``k_rr``, ``k_aero``: the road load's
-    speed slopes taken implicitly (0: explicit), as mass ``dt k`` of the body.
+    constant): no tyre pushes harder than its grip. A step that turns the car round with a
+    force whose slip has the opposite sign of the axle's kinematic slip at the end of the step
+    (a relaxed slip lagging through zero, or a sliding force with no slope carrying the slip
+    velocity through zero) makes the tyre drive the car against its own slip, energy from
+    nowhere (a 5 kg car rolled back at 0.05 m/s, pushed by its spinning rear wheels): that
+    axle is re-solved on its kinematic slip without lag, and if the force still opposes the
+    slip at the end, on the chord ``F0 / S``, which tends to zero with the slip. ``k_rr``,
+    ``k_aero``: the road load's speed slopes taken implicitly (0: explicit), as mass ``dt k``
+    of the body.
     """
     m = p[VH.MASS] + dt * (k_rr + k_aero)
     r = p[VH.RADIUS]
@@ -205,18 +214,37 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
     j_front = j1 if d > 0.5 and d < 1.5 else j0
     j_rear = j0 if d > 0.5 else j1
     f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(p, s, ST.STF, s[ST.WF], v, fz_f,
-                                                   p[VH.TYRES_FRONT], dt, j_front)
+                                                   p[VH.TYRES_FRONT], dt, j_front, 0)
     f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(p, s, ST.STR, s[ST.WR], v, fz_r,
-                                                    p[VH.TYRES_REAR], dt, j_rear)
+                                                    p[VH.TYRES_REAR], dt, j_rear, 0)
     peak_f = TY.axle_peak(p, fz_f, p[VH.TYRES_FRONT])
     peak_r = TY.axle_peak(p, fz_r, p[VH.TYRES_REAR])
-    for _ in range(3):
+    mode_f = 0
+    mode_r = 0
+    for _ in range(7):
         g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
         dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
             m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
             g1_f0, g1_kw, g1_kv, b_d, b_o)
-        fxf, fxr = _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1)
         over = False
+        # the car turned round by a force against the axle's own slip at the step's end: the
+        # kinematic slip instead
+        if (v + dv) * v < 0.0:
+            dwf = dw1 if d > 0.5 and d < 1.5 else dw0
+            dwr = dw0 if d > 0.5 else dw1
+            if mode_f < 2 and stf * (r * (s[ST.WF] + dwf) - v - dv) < 0.0:
+                mode_f += 1
+                over = True
+                f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(
+                    p, s, ST.STF, s[ST.WF], v, fz_f, p[VH.TYRES_FRONT], dt, j_front, mode_f)
+            if mode_r < 2 and str_ * (r * (s[ST.WR] + dwr) - v - dv) < 0.0:
+                mode_r += 1
+                over = True
+                f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(
+                    p, s, ST.STR, s[ST.WR], v, fz_r, p[VH.TYRES_REAR], dt, j_rear, mode_r)
+            if over:
+                continue
+        fxf, fxr = _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1)
         if abs(fxf) > peak_f and (kwf != 0.0 or kvf != 0.0):
             f0f, kwf, kvf = math.copysign(peak_f, fxf), 0.0, 0.0
             over = True

@@ -15,6 +15,10 @@ from vehicle_longdyn.physics.tyres.common import FRICTION_SCALE
 
 NAME = 'magic_formula'
 SLIPS = True
+# Largest slip stiffness per unit load C_x / Fz = 100 BCD / Fz (per unit slip) accepted: real
+# tyres have 10-50; an exp(-a5 Fz) of exp(190) gave 1e86 and cancelled the body's inertia in
+# the implicit step (a division by zero in the compiled kernel).
+MAX_SLIP_STIFFNESS = 1000.0
 A1, A2, A3, A4, A5, A6, A7, A8, SHAPE_C = PARAMS.allocate(
     'tyre.magic_formula', 'a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8', 'c')
 
@@ -64,7 +68,8 @@ def check(config):
 
     The loads checked run up to the whole weight on one axle (full load transfer), shared by
     that axle's tyres. Inside that range D must stay > 0 (else the force would vanish or turn
-    round), BCD > 0 (B = 0 divides by zero) and E <= 1 (the curve folds back).
+    round), BCD > 0 (B = 0 divides by zero), the slip stiffness per unit load
+    ``100 BCD / Fz <= MAX_SLIP_STIFFNESS`` and E <= 1 (the curve folds back).
     """
     t = config.tyre
     weight = config.vehicle.mass_kg * config.environment.gravity_m_per_s2
@@ -76,12 +81,22 @@ def check(config):
             fail('vehicle.mass', config.vehicle.mass_kg,
                  f"a {axle}-axle tyre load within the Magic Formula's valid range "
                  f'{_d_range(t)} (here up to {fz_max:.0f} N: the weight on {n:g} tyres)')
-        bcd = (t.mf_a3 * fz * fz + t.mf_a4 * fz) * np.exp(-t.mf_a5 * fz)
+        with np.errstate(over='ignore', invalid='ignore'):
+            bcd = (t.mf_a3 * fz * fz + t.mf_a4 * fz) * np.exp(-t.mf_a5 * fz)
+            stiffness = 0.1 * bcd / fz                  # 100 BCD / (1000 Fz_kN)
         if np.any(bcd <= 0.0):
             k = int(np.argmax(bcd <= 0.0))
             fail('tyre.mf_a4', t.mf_a4,
                  f'BCD = (a3 Fz^2 + a4 Fz) exp(-a5 Fz) > 0 at every tyre load up to '
                  f'{fz_max:.0f} N (the {axle} axle; BCD = {bcd[k]:.4g} at {fz[k] * 1e3:.0f} N)')
+        if not np.all(stiffness <= MAX_SLIP_STIFFNESS):
+            k = int(np.argmax(~(stiffness <= MAX_SLIP_STIFFNESS)))
+            # named by the cause: a growing exp(-a5 Fz), else the polynomial (a3 Fz + a4)
+            by_a5 = t.mf_a5 < 0.0 and -t.mf_a5 * fz[k] > math.log(10.0)
+            fail('tyre.mf_a5' if by_a5 else 'tyre.mf_a4', t.mf_a5 if by_a5 else t.mf_a4,
+                 f'a slip stiffness 100 BCD / Fz <= {MAX_SLIP_STIFFNESS:g} at every tyre load '
+                 f'up to {fz_max:.0f} N (real tyres 10-50; the {axle} axle: '
+                 f'{stiffness[k]:.4g} at {fz[k] * 1e3:.0f} N)')
         e = t.mf_a6 * fz * fz + t.mf_a7 * fz + t.mf_a8
         if np.any(e > 1.0):
             k = int(np.argmax(e > 1.0))
