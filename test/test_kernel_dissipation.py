@@ -145,14 +145,14 @@ def test_brush_engine_braking_on_a_light_car_stops_it_without_rolling_back(rate)
     veh, g, r = c.vehicle, c.environment.gravity_m_per_s2, c.vehicle.wheel_radius_m
     m, phi, hl = veh.mass_kg, veh.front_axle_load_fraction, veh.cg_height_m / veh.wheelbase_m
     mu, stiff = c.tyre.brush_mu, c.tyre.brush_slip_stiffness
-    assert np.all(res.speed >= 0.0), res.speed.min()
+    assert np.all(res.speed_m_per_s >= 0.0), res.speed_m_per_s.min()
     a = mu * g * (1.0 - 2.0 * phi) / (1.0 - 2.0 * mu * hl)
-    sliding = (res.speed > 1.0) & (res.time > 0.5)   # the rear slides from ~0.3 s on
+    sliding = (res.speed_m_per_s > 1.0) & (res.time_s > 0.5)   # the rear slides from ~0.3 s on
     assert sliding.sum() > 1.5 * rate
-    np.testing.assert_allclose(res.acceleration[sliding], a, rtol=1e-6)
+    np.testing.assert_allclose(res.acceleration_m_per_s2[sliding], a, rtol=1e-6)
     fz_r = m * g * (1.0 - phi) + m * a * hl
     w_dot = -r * mu * fz_r / c.wheels.rear_axle_inertia_kg_m2
-    np.testing.assert_allclose(np.diff(res.rear_wheel_speed)[sliding[1:]] * rate, w_dot,
+    np.testing.assert_allclose(np.diff(res.rear_wheel_speed_rad_per_s)[sliding[1:]] * rate, w_dot,
                                rtol=1e-6)
     # the creep: front brush force at the regularised slip = the rear's sliding force
     push = mu * m * g * (1.0 - phi)
@@ -165,12 +165,12 @@ def test_brush_engine_braking_on_a_light_car_stops_it_without_rolling_back(rate)
             hi = mid
     # v = r w - V_EPS S; the engine's dry friction lets the front wheel tick (0 and a few
     # 1e-4 rad/s on alternate steps): its mean over the last 0.1 s
-    v_creep = 0.5 * lo + r * np.mean(res.front_wheel_speed[-int(rate) // 10:])
-    assert res.speed[-1] == pytest.approx(v_creep, rel=1e-2)
-    assert res.rear_wheel_speed[-1] * r > 10.0 * res.speed[-1]      # the rear still slides
-    for f, w in ((res.front_tyre_force, res.front_wheel_speed),
-                 (res.rear_tyre_force, res.rear_wheel_speed)):
-        assert np.all(f * (r * w - res.speed) >= -1e-9)
+    v_creep = 0.5 * lo + r * np.mean(res.front_wheel_speed_rad_per_s[-int(rate) // 10:])
+    assert res.speed_m_per_s[-1] == pytest.approx(v_creep, rel=1e-2)
+    assert res.rear_wheel_speed_rad_per_s[-1] * r > 10.0 * res.speed_m_per_s[-1]  # the rear still slides
+    for f, w in ((res.front_tyre_force_n, res.front_wheel_speed_rad_per_s),
+                 (res.rear_tyre_force_n, res.rear_wheel_speed_rad_per_s)):
+        assert np.all(f * (r * w - res.speed_m_per_s) >= -1e-9)
     scale = 0.5 * m * 10.0 ** 2 + abs(res.energy['source'])
     assert energy_residual(res.energy) < 1e-9 * scale
 
