@@ -167,7 +167,8 @@ def test_brush_engine_braking_on_a_light_car_stops_it_without_rolling_back(rate)
     # 1e-4 rad/s on alternate steps): its mean over the last 0.1 s
     v_creep = 0.5 * lo + r * np.mean(res.front_wheel_speed_rad_per_s[-int(rate) // 10:])
     assert res.speed_m_per_s[-1] == pytest.approx(v_creep, rel=1e-2)
-    assert res.rear_wheel_speed_rad_per_s[-1] * r > 10.0 * res.speed_m_per_s[-1]  # the rear still slides
+    # the rear still slides
+    assert res.rear_wheel_speed_rad_per_s[-1] * r > 10.0 * res.speed_m_per_s[-1]
     for f, w in ((res.front_tyre_force_n, res.front_wheel_speed_rad_per_s),
                  (res.rear_tyre_force_n, res.rear_wheel_speed_rad_per_s)):
         assert np.all(f * (r * w - res.speed_m_per_s) >= -1e-9)
