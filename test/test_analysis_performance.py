@@ -99,6 +99,22 @@ def test_equivalent_mass_sedan_by_hand():
     assert ratios[1] == max(ratios) and all(a > b for a, b in zip(ratios[1:], ratios[2:]))
 
 
+def test_one_neutral_equivalent_mass_for_the_analyses_the_driver_and_the_sweeps():
+    # issue 9: the neutral m_eq (3.172) is one physics helper; the driver model's constant and
+    # the sweeps' coast-down bound use it, so all agree with the hand value to the last bit
+    from vehicle_longdyn.driver.controller import Driver
+    from vehicle_longdyn.physics.vehicle import (neutral_equivalent_mass_kg,
+                                                 neutral_rotating_inertia_kg_m2)
+    c = cfg('sedan.yaml')
+    r, nf = 0.31, 4.1
+    assert rel_err(neutral_rotating_inertia_kg_m2(c), 1.7 + 1.5 + 0.05 * nf ** 2) < 1e-15
+    hand = 1400.0 + (1.7 + 1.5 + 0.05 * nf ** 2) / r ** 2                  # (3.172)
+    m_eq = neutral_equivalent_mass_kg(c)
+    assert rel_err(m_eq, hand) < 1e-15
+    assert Driver(c).m_neutral == m_eq == Driver(c).m_eq(0)
+    assert equivalent_mass(c, 0).equivalent_mass_kg == m_eq
+
+
 def test_equivalent_mass_ev_uses_the_rotor_and_textbook_has_none():
     ev = cfg('ev.yaml')
     r = ev.vehicle.wheel_radius_m

@@ -21,6 +21,7 @@ from vehicle_longdyn.physics.model import (launch_speed_rad_per_s, max_source_sp
                                            road_load_n, source_inertia_kg_m2, wot_torque_nm)
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics.sources import LIMITER_START
+from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
 
 SPEED_100_KMH_M_PER_S = 100.0 * KM_PER_H_TO_M_PER_S
 TORQUE_GRID = 4001   # torque-table resolution (0.025 % of the speed range)
@@ -171,9 +172,7 @@ def equivalent_mass(config: VehicleConfig, gear: int) -> EquivalentMass:
     if gear != 0:
         check_gear(config, gear)
     m, r = config.vehicle.mass_kg, config.vehicle.wheel_radius_m
-    i_w = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
-    n_f = config.gearbox.final_drive
-    m_eq = m + i_w / r ** 2 + config.gearbox.output_inertia_kg_m2 * n_f ** 2 / r ** 2     # (3.131)
+    m_eq = neutral_equivalent_mass_kg(config)                                 # (3.131, 3.172)
     if gear:
         m_eq += source_inertia_kg_m2(config) * config.overall_ratio(gear) ** 2 / r ** 2  # (3.132)
     return EquivalentMass(gear=int(gear), mass_kg=m, equivalent_mass_kg=m_eq, ratio=m_eq / m)

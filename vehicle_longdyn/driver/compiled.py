@@ -302,6 +302,7 @@ def pack_driver(config, params, p, tab):
     ``(d, ratios, eta, w_grid, torque, wot, v_grid, road)``."""
     from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
     from vehicle_longdyn.physics import road_load, sources
+    from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
     veh = config.vehicle
     ng = config.n_gears
     ratios = np.array([config.overall_ratio(g) for g in range(1, ng + 1)])
@@ -321,9 +322,7 @@ def pack_driver(config, params, p, tab):
     d[W_UP_MIN] = max(params.upshift_min_rpm * RPM_TO_RAD_PER_S, d[W_DOWN] * 1.1)
     d[W_UP_MAX] = min(config.gearbox.upshift_rpm * RPM_TO_RAD_PER_S, 0.97 * w_max)
     d[BRAKE_MAX] = config.brakes.max_torque_nm
-    j_wheels = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
-    j_out = config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2
-    d[M_NEUTRAL] = veh.mass_kg + (j_wheels + j_out) / veh.wheel_radius_m ** 2    # (3.172)
+    d[M_NEUTRAL] = neutral_equivalent_mass_kg(config)                              # (3.172)
     d[KP] = params.kp_per_s
     d[KI] = params.ki_per_s2
     d[I_LIMIT] = params.integral_limit_m_per_s2

@@ -8,7 +8,8 @@ coast-down node's):
   (raw CDR or a value) at its log time into a :class:`~vehicle_longdyn.io.bags.BagWriter`
   (chunks of at most :data:`~vehicle_longdyn.io.bags.CHUNK_SPAN_S` of log time, synced: a
   SIGKILL or power cut loses less than that), drops messages before the clock has a time
-  (log time 0 would put a wall-clock bag in 1970), keeps counts and the newest message per
+  (log time 0 would put a wall-clock bag in 1970; ``earliest_ns=0`` for a recorder whose
+  stamps are sim times, where 0 is the first tick), keeps counts and the newest message per
   topic, and stamps the bag's metadata at the first recorded time.
 * :class:`ClockStamper` - for a recorder on sim time: gives each message the sim time that was
   current when it was published (``/clock`` samples against publication times), in
@@ -34,12 +35,15 @@ class TopicRecorder:
     """Write the messages of ``topics`` (``{absolute topic: msgtype}``) into ``bag``.
 
     ``bag`` is an open :class:`BagWriter`; the recorder registers the topics at once (so a
-    bag with no message yet still lists them) and closes the bag in :meth:`close`.
+    bag with no message yet still lists them) and closes the bag in :meth:`close`. A message
+    stamped before ``earliest_ns`` is not written (counted in ``dropped_before_clock``): the
+    default 1 ns drops log time 0, "the clock has no time yet".
     """
 
     def __init__(self, bag: BagWriter, topics: Mapping[str, str],
-                 qos: Optional[QosSpec] = RECORD_QOS):
+                 qos: Optional[QosSpec] = RECORD_QOS, *, earliest_ns: int = 1):
         self.bag = bag
+        self.earliest_ns = int(earliest_ns)
         self.last: Dict[str, bytes] = {}
         self.counts: Dict[str, int] = {}
         self.dropped_before_clock = 0
@@ -57,8 +61,8 @@ class TopicRecorder:
 
     def record_raw(self, topic: str, time_ns: int, data: bytes) -> bool:
         """Write one CDR message at log time ``time_ns``; False (not written) before the clock
-        has a time (``time_ns <= 0``)."""
-        if time_ns <= 0:
+        has a time (``time_ns < earliest_ns``)."""
+        if time_ns < self.earliest_ns:
             self.dropped_before_clock += 1
             return False
         self.bag.write_raw(topic, int(time_ns), data)
@@ -68,7 +72,7 @@ class TopicRecorder:
 
     def record(self, topic: str, time_ns: int, value: Any) -> bool:
         """Write one value (float, int, str or a message) at ``time_ns`` (see record_raw)."""
-        if time_ns <= 0:
+        if time_ns < self.earliest_ns:
             self.dropped_before_clock += 1
             return False
         self.bag.write(topic, int(time_ns), value)

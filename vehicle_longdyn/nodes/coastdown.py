@@ -32,9 +32,10 @@ watch-only) ``throttle``, ``brake``, ``gear``, ``road_grade`` at ``control_rate_
 ``~/run_marker`` and ``~/metadata`` (std_msgs/String, JSON; transient-local, so a late
 subscriber gets the last 100 markers and the latest metadata).
 
-The bag (``output``, a rosbag2 directory with one MCAP file, :class:`~vehicle_longdyn.io.bags.
-BagWriter`) holds every message received, under its absolute topic name, like ``ros2 bag record``,
-plus the node's own markers and metadata (see "Time" for the stamps):
+The bag (``output``, a rosbag2 directory with one MCAP file, written through the package's
+recorder :class:`~vehicle_longdyn.io.recorder.TopicRecorder`) holds every message received,
+under its absolute topic name, like ``ros2 bag record``, plus the node's own markers and
+metadata (see "Time" for the stamps):
 
 ``<node>/run_marker`` (``/coastdown/run_marker`` without a namespace)
     one JSON object per event: ``{"run": 1, "event": "start" | "end" | "partial" |
@@ -59,9 +60,10 @@ Time
 A message's log time is its *publication* time on the node's clock, not its arrival time: a
 fast sim delivers its outputs in bursts, and arrival-time stamps (what a recorder usually
 writes) then jitter by many ticks, which ruins a fit of v(t).  Without ``use_sim_time`` it is
-the DDS source timestamp (system time).  With ``use_sim_time`` the node keeps its own
-reliable ``/clock`` history of (source timestamp, sim time) and gives each message the sim
-time that was current when it was published: the sim publishes ``/clock`` and then that
+the DDS source timestamp (system time).  With ``use_sim_time`` the node keeps a reliable
+``/clock`` history of (source timestamp, sim time) (:class:`~vehicle_longdyn.io.recorder.
+ClockStamper`) and gives each message the sim time that was current when it was published:
+the sim publishes ``/clock`` and then that
 tick's outputs, so every output carries exactly its tick's time (messages published before
 the first ``/clock`` sample the node received have no known sim time and are not recorded).
 A message is held until a later ``/clock`` sample arrives (one tick of delay), and the state
@@ -74,13 +76,12 @@ the bag is closed (MCAP summary and metadata.yaml written) and the node exits 0.
 
 from __future__ import annotations
 
-import bisect
 import json
 import math
 import os
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Optional
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -98,6 +99,7 @@ from vehicle_longdyn.interfaces import (CLOCK_TOPIC, COASTDOWN_RECORDED_TOPICS, 
                                         RUN_MARKER_TOPIC, STRING)
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import ConfigError
+from vehicle_longdyn.io.recorder import ClockStamper, TopicRecorder
 from vehicle_longdyn.nodes.common import (INPUT_QOS, MARKER_QOS, METADATA_QOS, one_line,
                                           RECORD_QOS, run_node, Throttle)
 from vehicle_longdyn.nodes.help import NodeHelp
@@ -161,26 +163,25 @@ class CoastdownNode(Node):
         self._metadata_topic = self.resolve_topic_name(METADATA_TOPIC)
         self._pub_marker = self.create_publisher(String, RUN_MARKER_TOPIC, MARKER_QOS)
         self._pub_metadata = self.create_publisher(String, METADATA_TOPIC, METADATA_QOS)
-        self._bag.add_topic(self._marker_topic, STRING)
 
         # Stamps: the publication time on the node clock (module docstring, "Time").
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
-        self._pending: List[tuple] = []
-        self._unstamped = 0
+        self._stamper = ClockStamper(CLOCK_HISTORY)
         self._grid = {'speed_samples': 0, 'gaps': 0, 'doubled_stamps': 0}
         self._last_speed_ns: Optional[int] = None
         self._speed_step_ns: Optional[int] = None
         self._grid_warn = Throttle(WARN_PERIOD_S)
-        self._clock_sources: List[int] = []
-        self._clock_values: List[int] = []
         if self._use_sim_time:
             self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, RECORD_QOS)
         self._topics: Dict[str, str] = {}
+        recorded = {self._marker_topic: STRING}
         for name, msgtype in {**COASTDOWN_RECORDED_TOPICS, **INPUT_TOPICS}.items():
             sub = self.create_subscription(MSG_CLASSES[msgtype], name,
                                            self._recorder(name), RECORD_QOS)
             self._topics[name] = sub.topic_name
-            self._bag.add_topic(sub.topic_name, msgtype)
+            recorded[sub.topic_name] = msgtype
+        # every write goes through the package's recorder; a sim time of 0 is a time
+        self._rec = TopicRecorder(self._bag, recorded, qos=None, earliest_ns=0)
 
         self._pubs = {}
         if not s.watch_only:
@@ -213,7 +214,7 @@ class CoastdownNode(Node):
                 return
             source_ns = int(info.get('source_timestamp', 0) or 0) if info else 0
             if self._use_sim_time and source_ns > 0:
-                self._pending.append((source_ns, name, msg.data))
+                self._stamper.push(source_ns, (name, msg.data))
                 self._flush()
             else:
                 # Wall time: the publication time itself (the node clock is system time).
@@ -223,62 +224,27 @@ class CoastdownNode(Node):
     def _on_clock(self, msg, info) -> None:
         """Sim time: remember which sim time was current at which publication (wall) time."""
         source_ns = int(info.get('source_timestamp', 0) or 0) if info else 0
-        if source_ns <= 0:
-            return
-        sim_ns = msg.clock.sec * NS_PER_S + msg.clock.nanosec
-        if self._clock_sources and source_ns < self._clock_sources[-1]:
-            return      # out of order (a second clock source): keep the history sorted
-        self._clock_sources.append(source_ns)
-        self._clock_values.append(sim_ns)
-        if len(self._clock_sources) > 2 * CLOCK_HISTORY:
-            del self._clock_sources[:-CLOCK_HISTORY]
-            del self._clock_values[:-CLOCK_HISTORY]
-        self._flush()
-
-    def _sim_time_of(self, source_ns: int) -> int:
-        k = bisect.bisect_right(self._clock_sources, source_ns) - 1
-        return self._clock_values[max(k, 0)]
+        if self._stamper.on_clock(source_ns, msg.clock.sec * NS_PER_S + msg.clock.nanosec):
+            self._flush()
 
     def _flush(self, everything: bool = False) -> None:
-        """Stamp and handle the messages published before the newest /clock sample.
-
-        A message published after clock sample k and before k + 1 belongs to sim time k (the
-        sim publishes /clock, then that tick's outputs). Messages are kept until a later
-        clock sample arrives, so the order in which the executor serves the subscriptions
-        does not matter; they are handled in publication order.
-        """
-        if not self._pending or (not self._clock_sources and not everything):
-            return
-        if everything:
-            ready, self._pending = self._pending, []
-        else:
-            newest = self._clock_sources[-1]
-            ready = [p for p in self._pending if p[0] < newest]
-            if not ready:
-                return
-            self._pending = [p for p in self._pending if p[0] >= newest]
-        ready.sort(key=lambda p: p[0])
-        for source_ns, name, value in ready:
-            if not self._clock_sources or source_ns < self._clock_sources[0]:
-                # Published before the first /clock sample this node has (while discovery
-                # was still matching /clock): its sim time is unknown, so it is not recorded.
-                self._unstamped += 1
-                if self._unstamped == 1:
-                    self.get_logger().info('messages published before the first /clock '
-                                           'sample are not recorded (their sim time is '
-                                           'unknown)')
-                continue
-            self._handle(name, value, self._sim_time_of(source_ns))
+        """Handle, in publication order, the messages published before the newest /clock
+        sample (all of them with ``everything``), each at its sim time (ClockStamper)."""
+        unstamped = self._stamper.unstamped
+        for stamp_ns, (name, value) in self._stamper.ready(everything):
+            self._handle(name, value, stamp_ns)
+        if unstamped == 0 < self._stamper.unstamped:
+            # published while discovery was still matching /clock: no known sim time
+            self.get_logger().info('messages published before the first /clock sample are '
+                                   'not recorded (their sim time is unknown)')
 
     def _handle(self, name: str, value, stamp_ns: int) -> None:
         """Record one message at ``stamp_ns`` and feed the state machine."""
         stamp_ns = max(int(stamp_ns), 0)
         self._last_ns = max(self._last_ns, stamp_ns)
+        self._write(self._rec.record, self._topics[name], stamp_ns, value)
         if isinstance(value, float) and not math.isfinite(value):
-            # Kept as received (the bag is a recording); never used for decisions.
-            self._write(self._bag.write, self._topics[name], stamp_ns, value)
-            return
-        self._write(self._bag.write, self._topics[name], stamp_ns, value)
+            return      # kept as received (the bag is a recording); never used for decisions
         if name == 'speed':
             self._check_grid(stamp_ns)
         if self._closing:
@@ -315,7 +281,7 @@ class CoastdownNode(Node):
                'time_ns': marker.time_ns,
                'speed_m_per_s': None if speed is None else round(speed, 6)}
         text = json.dumps(obj, sort_keys=True)
-        self._write(self._bag.write, self._marker_topic, marker.time_ns, text, STRING)
+        self._write(self._rec.record, self._marker_topic, marker.time_ns, text)
         self._publish_live(self._pub_marker, String(data=text))
         self.get_logger().info(f'run {record.run} ({"+" if record.direction > 0 else "-"}): '
                                f'{marker.event} at {marker.time_ns / NS_PER_S:.3f} s, speed '
@@ -360,13 +326,13 @@ class CoastdownNode(Node):
             'runs_completed': self.procedure.completed,
             'complete': self.procedure.completed >= s.runs,
             'ended_by': self._ended_by, 'runs': [r.as_dict() for r in self.procedure.runs],
-            'recording': dict(self._grid, unstamped=self._unstamped),
+            'recording': dict(self._grid, unstamped=self._stamper.unstamped),
         }
 
     def _write_metadata(self) -> None:
         meta = self.metadata()
         # before the first recorded message: stamped at the first recorded time
-        self._write(self._bag.write_metadata, meta, self._metadata_topic, self._last_ns or None)
+        self._write(self._rec.write_metadata, meta, self._metadata_topic)
         self._publish_live(self._pub_metadata, String(data=json.dumps(meta, sort_keys=True)))
 
     def _write(self, write, *args) -> None:
@@ -538,15 +504,14 @@ class CoastdownNode(Node):
                 self.interrupted()          # marks the run partial, then closes (back here)
                 return
             try:
-                self._bag.close()
+                line = self._rec.close()
             except BagError as exc:
                 self._close_error = (f'{exc}; the recording up to log time '
                                      f'{(self._bag.last_ns or 0) / NS_PER_S:.3f} s is on the '
                                      f'disk: bag_repair {self._bag_path} --output DIR rebuilds '
                                      'its index and metadata.yaml')
             else:
-                self._say(f'bag {self._bag_path}: {sum(self._bag.counts.values())} messages, '
-                          f'{self.procedure.completed} complete run(s)')
+                self._say(f'bag {line}; {self.procedure.completed} complete run(s)')
         if self._close_error is not None:
             text, self._close_error = self._close_error, None
             self.exit_status = 1
@@ -584,13 +549,8 @@ class CoastdownNode(Node):
         self._apply(self.procedure.ready(self._last_ns, shift_speeds=shifts))
 
 
-def settings_specs():
-    """The node's parameters as (name, default, metadata) triples (for --help and the docs)."""
-    return [spec for s in COASTDOWN_PARAMETERS for spec in s.specs()]
-
-
-HELP = NodeHelp(
-    prog='coastdown', reference='docs/tools/coastdown.md', parameters=settings_specs,
+HELP = NodeHelp.of_node(
+    'coastdown', COASTDOWN_PARAMETERS,
     summary='Drives (or, with watch_only, only watches) a coast-down test: per run it '
             'accelerates to start_speed + speed_margin, selects neutral and records until '
             'end_speed, then brakes to recover_speed; everything goes to an MCAP bag (output) '
@@ -598,6 +558,8 @@ HELP = NodeHelp(
             'publishing speed, wheel_speed, tractive_force, current_gear. Exit 0 when done or '
             'on Ctrl-C (a valid bag, the partial run marked), 1 when the test fails, 2 on bad '
             'parameters.')
+#: The node's parameters as (name, default, metadata) triples (for --help and the docs).
+settings_specs = HELP.parameters
 
 
 def main(args=None) -> int:

@@ -347,13 +347,8 @@ class CruiseNode(Node):
         return level, message, values
 
 
-def settings_specs():
-    """The node's parameters as (name, default, metadata) triples (for --help and the docs)."""
-    return [spec for s in CRUISE_PARAMETERS for spec in s.specs()]
-
-
-HELP = NodeHelp(
-    prog='cruise', reference='docs/tools/cruise.md', parameters=settings_specs,
+HELP = NodeHelp.of_node(
+    'cruise', CRUISE_PARAMETERS,
     summary='A speed controller for the sim: subscribes cmd_speed (std_msgs/Float64, m/s) and, '
             'optionally, cmd_accel (m/s^2), and the speed and current_gear of the sim; '
             'publishes throttle, brake (Float64) and gear (Int8) at control_rate_hz with the '
@@ -361,6 +356,8 @@ HELP = NodeHelp(
             'from the parameters of the sim (sim_node) and needs no config of its own. Without '
             'a command for cmd_timeout_s it releases the throttle and brakes to a stop. Ctrl-C '
             'stops it (exit 0); exit 1 when the sim is not found, 2 on bad parameters.')
+#: The node's parameters as (name, default, metadata) triples (for --help and the docs).
+settings_specs = HELP.parameters
 
 
 def main(args=None) -> int:

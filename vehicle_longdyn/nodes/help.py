@@ -17,6 +17,7 @@ No rclpy import here: ``--help`` is fast and works without a ROS environment.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import os
 import shutil
 import textwrap
@@ -125,6 +126,20 @@ class NodeHelp:
             parts += ['', f'reference: {self.reference}']
         return '\n'.join(parts)
 
+    @classmethod
+    def of_node(cls, prog: str, parameter_sets: Sequence[Any], summary: str,
+                **kwargs) -> 'NodeHelp':
+        """The help of the node ``prog`` that declares ``parameter_sets``
+        (:class:`~vehicle_longdyn.io.parameter_set.ParameterSet`); its reference page is
+        :func:`reference_page`. ``.parameters()`` lists their specs (the docs tables use it)."""
+        return cls(prog=prog, summary=summary, reference=reference_page(prog),
+                   parameters=functools.partial(specs_of, tuple(parameter_sets)), **kwargs)
+
+
+def specs_of(parameter_sets: Sequence[Any]) -> List[ParameterSpec]:
+    """The (name, default, metadata) triples of ``parameter_sets``, in order."""
+    return [spec for parameter_set in parameter_sets for spec in parameter_set.specs()]
+
 
 def print_help_if_asked(node_help: Optional[NodeHelp], argv: Optional[Sequence[str]],
                         write: Callable[[str], Any] = print) -> bool:
@@ -141,4 +156,4 @@ def reference_page(prog: str) -> str:
 
 
 __all__ = ['NodeHelp', 'parameter_rows', 'parameter_table_markdown', 'parameter_table_text',
-           'print_help_if_asked', 'reference_page', 'wants_help']
+           'print_help_if_asked', 'reference_page', 'specs_of', 'wants_help']

@@ -16,6 +16,7 @@ from __future__ import annotations
 from vehicle_longdyn.io.config import VEHICLE_PARAMETERS
 from vehicle_longdyn.io.node_settings import (COASTDOWN_SETTINGS, CRUISE_SETTINGS,
                                               SENSOR_SETTINGS, SIM_SETTINGS)
+from vehicle_longdyn.nodes.help import specs_of
 
 
 SIM_PARAMETERS = (VEHICLE_PARAMETERS, SIM_SETTINGS, SENSOR_SETTINGS)
@@ -28,7 +29,7 @@ CRUISE_PARAMETERS = (CRUISE_SETTINGS,)
 
 def sim_parameter_specs():
     """The sim's parameters as (name, default, metadata) triples (for --help and the docs)."""
-    return [spec for parameter_set in SIM_PARAMETERS for spec in parameter_set.specs()]
+    return specs_of(SIM_PARAMETERS)
 
 
 __all__ = ['SIM_PARAMETERS', 'COASTDOWN_PARAMETERS', 'CRUISE_PARAMETERS',

@@ -86,6 +86,23 @@ def axle_inertias(p):
     return p[INERTIA_FRONT] + p[INERTIA_REAR], 0.0
 
 
+def neutral_rotating_inertia_kg_m2(config) -> float:
+    """``I_w + I_g n_f^2``: what turns with the wheels in neutral, at the wheels, kg m^2.
+
+    ``I_w`` is the front plus the rear axle (each with its wheels), ``I_g`` the gearbox
+    output / propshaft turning at ``n_f`` times the wheel speed (3.131, 3.172).
+    """
+    j_wheels = config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
+    return j_wheels + config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2
+
+
+def neutral_equivalent_mass_kg(config) -> float:
+    """``m_eq = m + (I_w + I_g n_f^2) / r^2`` in neutral (3.172), kg: the one definition that
+    the analyses, the driver model and the sweeps' coast-down use."""
+    return config.vehicle.mass_kg + neutral_rotating_inertia_kg_m2(config) \
+        / config.vehicle.wheel_radius_m ** 2
+
+
 @jit
 def split_brakes(p, front_nm, rear_nm):
     """(driven-group, other-group) brake capacity from the per-axle capacities, N m."""

@@ -47,6 +47,8 @@ from vehicle_longdyn.io.config import config_from_flat, to_flat
 from vehicle_longdyn.io.node_settings import SIM_SETTINGS, SimSettings
 from vehicle_longdyn.physics.model import ENERGY_TERMS
 from vehicle_longdyn.physics.params import VehicleConfig
+from vehicle_longdyn.physics.vehicle import (neutral_equivalent_mass_kg,
+                                             neutral_rotating_inertia_kg_m2)
 
 #: Options of each task: ``(default, low, high, integer, low_open)``; ``None``: a list of
 #: names the study reads (cycles, pedal inputs).
@@ -196,9 +198,7 @@ def drive_cycle_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> 
 def _coast_duration_s(config: VehicleConfig, v0: float, v1: float, grade: float) -> float:
     """An upper bound of the coast time from v0 to v1 (tail wind, downhill), for the run."""
     m, g = config.vehicle.mass_kg, config.environment.gravity_m_per_s2
-    m_eq = m + (config.wheels.front_axle_inertia_kg_m2 + config.wheels.rear_axle_inertia_kg_m2
-                + config.gearbox.output_inertia_kg_m2 * config.gearbox.final_drive ** 2) \
-        / config.vehicle.wheel_radius_m ** 2
+    m_eq = neutral_equivalent_mass_kg(config)                                      # (3.172)
     v = np.linspace(v1, v0, 400)
     wind = config.environment.wind_speed_m_per_s
     v_air = np.maximum(v - wind, 0.0)
@@ -245,10 +245,7 @@ def coastdown_kpis(config: VehicleConfig, options: Mapping, point_id: int) -> Di
     truth = {'f0_n': config.road_load_f0_n,
              'f1_n_s_per_m': config.rolling_resistance.f1_s_per_m * m * g,
              'c_n_s2_per_m2': config.aero_coefficient,
-             'rotating_inertia_kg_m2': (config.wheels.front_axle_inertia_kg_m2
-                                        + config.wheels.rear_axle_inertia_kg_m2
-                                        + config.gearbox.output_inertia_kg_m2
-                                        * config.gearbox.final_drive ** 2)}    # (3.172)
+             'rotating_inertia_kg_m2': neutral_rotating_inertia_kg_m2(config)}   # (3.172)
     inertia = fit.rotating_inertia_kg_m2
 
     def rel(value, true):
