@@ -101,9 +101,16 @@ def bracket(tab, off, n, x):
         return 0, 0.0
     if x >= tab[off + n - 1]:
         return n - 2, 1.0
+    # bisection (the maps have up to ~100 breakpoints per axis): the i with
+    # tab[off+i] < x <= tab[off+i+1], the same interval a scan from the start finds
     i = 0
-    while tab[off + i + 1] < x:
-        i += 1
+    hi = n - 1
+    while hi - i > 1:
+        mid = (i + hi) // 2
+        if tab[off + mid] < x:
+            i = mid
+        else:
+            hi = mid
     return i, (x - tab[off + i]) / (tab[off + i + 1] - tab[off + i])
 
 
