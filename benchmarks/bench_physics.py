@@ -12,11 +12,11 @@ under the same load.
 """
 
 import argparse
-import statistics
-
+import inspect
 import os
 import pathlib
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -44,31 +44,41 @@ def random_cycle(duration_s, seed=SEED, hold_s=4.0):
     throttle[brake > 0] = 0.0
     gear = np.ones(n, dtype=int)
     grade = np.clip(np.cumsum(rng.normal(0.0, 0.01, n)), -0.08, 0.08)
-    return PedalCycle(time_s=t, throttle=throttle, brake=brake, gear=gear, road_grade=grade)
+    # positional (time, throttle, brake, gear, grade): the fields of every version (--against)
+    return PedalCycle(t, throttle, brake, gear, grade)
 
 
-def timed_run():
-    """One timed 1800 s run after the compile/cache load: (wall s, CPU s)."""
-    cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(str(ROOT / 'config/sedan.yaml')))
-    simulate(cfg, random_cycle(5.0))
-    cycle = random_cycle(DURATION_S)
-    t0, c0 = time.perf_counter(), time.process_time()
+_TIMED = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from vehicle_longdyn.io.config import config_from_flat, load_config
+from vehicle_longdyn.physics.model import simulate
+from vehicle_longdyn.physics.records import PedalCycle
+SEED = %r
+%s
+cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(sys.argv[1] + '/config/sedan.yaml'))
+simulate(cfg, random_cycle(5.0))
+cycle = random_cycle(%r)
+t0, c0 = time.perf_counter(), time.process_time()
+if sys.argv[2] == 'run':
     simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
-    return time.perf_counter() - t0, time.process_time() - c0
+print(time.perf_counter() - t0, time.process_time() - c0)
+"""
 
 
 def against(other, rounds):
     """A B A B: this tree and ``other`` in fresh processes; print medians and the ratio."""
     trees = {'this': ROOT, 'other': pathlib.Path(other).resolve()}
-    code = ('import sys; sys.path.insert(0, sys.argv[1]); '
-            'from benchmarks.bench_physics import timed_run; print(*timed_run())')
+    # the same cycle and timing code for both trees (the other may predate this benchmark)
+    code = _TIMED % (SEED, inspect.getsource(random_cycle), DURATION_S)
     for tree in trees.values():      # compile (or load the cache) of each tree once
-        subprocess.run([sys.executable, '-c', code.replace('timed_run()', '(0, 0)'),
-                        str(tree)], check=True, capture_output=True, cwd=tree)
+        subprocess.run([sys.executable, '-c', code, str(tree), 'warm'], check=True,
+                       capture_output=True, cwd=tree)
     runs = {name: [] for name in trees}
     for _ in range(rounds):
         for name, tree in trees.items():
-            out = subprocess.run([sys.executable, '-c', code, str(tree)], check=True,
+            out = subprocess.run([sys.executable, '-c', code, str(tree), 'run'], check=True,
                                  capture_output=True, text=True, cwd=tree)
             runs[name].append(tuple(float(x) for x in out.stdout.split()))
     print(f'physics A/B: {DURATION_S:.0f} s cycle, 1 kHz, MF tyre, sedan (auto); '
