@@ -89,14 +89,19 @@ def run_recorder(out_dir: str, segment_s: float) -> int:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from vehicle_longdyn.interfaces import DIAGNOSTICS_TOPIC, ODOMETRY, rclpy_qos, RECORD_QOS
     from vehicle_longdyn.io.bags import BagWriter
     from vehicle_longdyn.io.recorder import TopicRecorder
 
     topics = {'/odom': ODOMETRY, DIAGNOSTICS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray'}
-    rclpy.init()
+    # SIGINT ends the loop here, not in rclpy: rclpy's handler shuts the context down at any
+    # moment, and a spin_once that starts right after it raises RCLError (a traceback and exit
+    # status 1 at the end of a clean soak).
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(True))
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('soak_recorder')
     state = {'recorder': None, 'segment': 0, 'last_odom': None, 'missed': 0, 'since': 0.0,
              'max_gap': 0, 'publishers': set(), 'foreign': 0}
@@ -149,13 +154,11 @@ def run_recorder(out_dir: str, segment_s: float) -> int:
     node.create_subscription(Odometry, '/odom', on_odom, qos, raw=True)
     node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diagnostics, qos, raw=True)
     try:
-        while rclpy.ok():
+        while not stop:
             rclpy.spin_once(node, timeout_sec=0.1)
             if time.monotonic() - state['since'] >= segment_s:
                 close_segment()
                 open_segment()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         close_segment()
         log.close()
