@@ -40,6 +40,12 @@ DOMAIN_LOCK_DIR = os.path.join('/tmp', f'vehicle_longdyn_ros_domains_{os.getuid(
 DOMAIN_IDS = range(1, 102)
 START_TIMEOUT_S = 120.0     # first start compiles the numba kernel; cached afterwards
 STOP_TIMEOUT_S = 20.0
+# The first sim of a session after a fresh build compiles the kernel (75-140 s on a loaded
+# 2-core machine) before it answers anything; a test whose other node waits less than that
+# (the coast-down node's sim_timeout_s, 30 s) would fail on the compile, not on what it tests.
+WARM_UP_TIMEOUT_S = 900.0
+WARM_UP_LINE = 'warm-up: the physics kernel is ready'
+_kernel_warm = []
 
 
 def _pid_alive(pid: int) -> bool:
@@ -143,13 +149,48 @@ class NodeProcess:
         self.returncode = self.proc.wait(timeout=STOP_TIMEOUT_S)
 
 
+def warm_installed_kernel(ros_domain: int, tmp_path) -> None:
+    """Once per session: start the installed sim until its kernel is compiled and cached.
+
+    The sim compiles (or loads from the numba cache in the install tree) before its timers
+    start and logs :data:`WARM_UP_LINE`; every later start loads the cache in about 0.1 s.
+    """
+    if _kernel_warm:
+        return
+    log_path = str(tmp_path / 'sim_warm_up.log')
+    child_env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0',
+                     ROS_DOMAIN_ID=str(ros_domain))
+    with open(log_path, 'w') as log:
+        proc = subprocess.Popen([installed_executable('sim'), '--ros-args', '--params-file',
+                                 config_path('sedan.yaml')], stdout=log,
+                                stderr=subprocess.STDOUT, env=child_env, cwd=str(tmp_path))
+    node = NodeProcess(proc, log_path)
+    deadline = time.monotonic() + WARM_UP_TIMEOUT_S
+    try:
+        while node.running() and time.monotonic() < deadline:
+            if WARM_UP_LINE in node.output():
+                _kernel_warm.append(True)
+                break
+            time.sleep(0.2)
+    finally:
+        node.interrupt(signal.SIGINT, timeout_s=5.0)
+        if node.running():
+            node.kill()
+    assert _kernel_warm, 'the installed sim did not warm up:\n' + node.output()
+
+
 @pytest.fixture
 def launch_exe(ros_domain, tmp_path):
-    """Start installed executables; every one is stopped (SIGINT, then SIGKILL) at teardown."""
+    """Start installed executables; every one is stopped (SIGINT, then SIGKILL) at teardown.
+
+    The first ``sim`` of the session is preceded by :func:`warm_installed_kernel`.
+    """
     started: List[NodeProcess] = []
 
     def start(name: str, params_files=(), ros_args=(), args=(),
               env: Optional[Dict[str, str]] = None, prefix=()) -> NodeProcess:
+        if name == 'sim':
+            warm_installed_kernel(ros_domain, tmp_path)
         # prefix: a wrapper command (``prlimit --fsize=N --``, ``setpriv ...``)
         cmd = [*prefix, installed_executable(name), *args]
         if params_files or ros_args:
