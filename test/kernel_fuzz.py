@@ -8,6 +8,10 @@ range. The cross-field rules (idle <= launch < max rpm, increasing tables, one v
 gear, ...) are met by construction; whatever the config constructor still refuses counts as
 refused at load time, which is allowed: a config that LOADS must run.
 
+Every group is drawn, the maps (BSFC, motor efficiency, OCV) with breakpoints that cover
+what the load-time checks require (idle..max rpm, the torque envelope, SOC 0..1) and values
+anywhere in their ranges.
+
 Each loaded config runs a random pedal cycle (segments of random length with throttle, brake,
 gear and grade anywhere in their ranges) through :func:`simulate` with an output row per
 physics step, and :func:`check_run` asserts:
@@ -181,16 +185,16 @@ def configs(draw):
                 lambda k, m=m: st.lists(m, min_size=k, max_size=k).map(tuple))
     driveline = draw(group(P.Driveline, per_gear))
     out.update(vehicle=vehicle, engine=engine, gearbox=gearbox, driveline=driveline)
-    # models that need tables the generic draw leaves empty (fuel and motor-loss maps): the
-    # table-free choice (not fuzzed yet)
     if engine.get('fuel_model') == 'bsfc_map':
-        engine['fuel_model'] = 'none'
+        engine.update(draw(bsfc_map(engine)))
     for name, cls in (('rolling_resistance', P.RollingResistance),
                       ('environment', P.Environment), ('road', P.Road), ('motor', P.Motor),
-                      ('wheels', P.Wheels), ('tyre', P.Tyre), ('brakes', P.Brakes)):
+                      ('wheels', P.Wheels), ('tyre', P.Tyre), ('brakes', P.Brakes),
+                      ('road_load', P.RoadLoad), ('electrical', P.Electrical)):
         out[name] = draw(group(cls, {}))
     if out['motor'].get('loss_model') == 'map':
-        out['motor']['loss_model'] = 'polynomial'
+        out['motor'].update(draw(efficiency_map(out['motor'])))
+    out['battery'] = draw(battery())
     out['initial'] = draw(group(P.Initial, dict(gear=st.integers(0, n))))
     node_meta = _meta(P.Simulation, 'physics_rate_hz')
     out['physics_rate_hz'] = draw(bounded(node_meta))
@@ -202,10 +206,81 @@ def configs(draw):
     return out
 
 
+def _covering(meta, n, lo_need, hi_need):
+    """``n`` >= 2 increasing breakpoints in the field's range whose ends cover
+    ``lo_need .. hi_need`` (the first at or below, the last at or above; each end drawn
+    exactly at the need, at the field's bound, or between)."""
+    lo_v, hi_v = edges(meta)
+    lo_need, hi_need = max(lo_need, lo_v), min(hi_need, hi_v)
+    first = st.one_of(st.just(lo_need), st.just(lo_v), st.floats(lo_v, lo_need))
+    last = st.one_of(st.just(hi_need), st.just(hi_v), st.floats(hi_need, hi_v))
+    inner = st.lists(st.floats(0.0, 1.0), min_size=n - 2, max_size=n - 2)
+
+    def make(parts):
+        a, b, mid = parts
+        xs = [a] + [a + f * (b - a) for f in sorted(mid)] + [b]
+        xs = sorted(set(xs))
+        return tuple(xs) if len(xs) == n else None
+    return st.tuples(first, last, inner).map(make).filter(lambda x: x is not None)
+
+
+def _wot_max_nm(engine):
+    if engine.get('wot_torque_poly'):
+        rpm = np.linspace(0.0, engine['max_rpm'], 4001)
+        return float(np.polyval(engine['wot_torque_poly'], rpm).max())
+    return max(engine['wot_torques_nm'])
+
+
+@st.composite
+def bsfc_map(draw, engine):
+    """A BSFC map (engine.bsfc_*) covering idle..max rpm and torques up to full load."""
+    ns, nt = draw(st.integers(2, 4)), draw(st.integers(2, 4))
+    speeds = draw(_covering(_meta(P.Engine, 'bsfc_speeds_rpm'), ns, engine['idle_rpm'],
+                            engine['max_rpm']))
+    t_meta = dict(_meta(P.Engine, 'bsfc_torques_nm'), lo_open=True)
+    torques = draw(_covering(t_meta, nt, edges(t_meta)[0], max(_wot_max_nm(engine), 1.0)))
+    values = draw(st.lists(bounded(dict(_meta(P.Engine, 'bsfc_g_per_kwh'), lo_open=True)),
+                           min_size=ns * nt, max_size=ns * nt))
+    return dict(bsfc_speeds_rpm=speeds, bsfc_torques_nm=torques, bsfc_g_per_kwh=tuple(values))
+
+
+@st.composite
+def efficiency_map(draw, motor):
+    """A motor efficiency map covering 0..max rpm and the torque envelope (both quadrants
+    with regeneration)."""
+    ns, nt = draw(st.integers(2, 4)), draw(st.integers(2, 4))
+    speeds = draw(_covering(_meta(P.Motor, 'efficiency_speeds_rpm'), ns, 0.0,
+                            motor['max_rpm']))
+    low = -motor['max_torque_nm'] if motor['regen'] else 0.0
+    torques = draw(_covering(_meta(P.Motor, 'efficiency_torques_nm'), nt, low,
+                             motor['max_torque_nm']))
+    values = draw(st.lists(bounded(_meta(P.Motor, 'efficiency')),
+                           min_size=ns * nt, max_size=ns * nt))
+    return dict(efficiency_speeds_rpm=speeds, efficiency_torques_nm=torques,
+                efficiency=tuple(values))
+
+
+@st.composite
+def battery(draw):
+    """The battery group with an OCV curve (2-6 increasing SOC breakpoints, 0..1) and
+    soc_min < soc_max."""
+    n = draw(st.integers(2, 6))
+    soc = draw(increasing(_meta(P.Battery, 'ocv_soc'), n))
+    volts = draw(st.lists(bounded(_meta(P.Battery, 'ocv_v')), min_size=n,
+                          max_size=n))
+    out = draw(group(P.Battery, dict(ocv_soc=st.just(soc), ocv_v=st.just(tuple(volts)))))
+    lo, hi = sorted((out['soc_min'], out['soc_max']))
+    if lo == hi:
+        lo, hi = 0.0, 1.0
+    out['soc_min'], out['soc_max'] = lo, hi
+    return out
+
+
 GROUP_CLASSES = dict(vehicle=P.Vehicle, rolling_resistance=P.RollingResistance,
                      environment=P.Environment, road=P.Road, engine=P.Engine, motor=P.Motor,
                      gearbox=P.Gearbox, driveline=P.Driveline, wheels=P.Wheels, tyre=P.Tyre,
-                     brakes=P.Brakes, initial=P.Initial)
+                     brakes=P.Brakes, initial=P.Initial, road_load=P.RoadLoad,
+                     electrical=P.Electrical, battery=P.Battery)
 
 
 def build(raw):
@@ -250,8 +325,17 @@ def _source_power_w(c):
 def _push_per_mass(c):
     env, veh = c.environment, c.vehicle
     theta = math.atan(MAX_ABS_GRADE)
-    drag = 0.5 * env.rho_kg_per_m3 * veh.drag_coefficient * veh.frontal_area_m2 \
-        * env.wind_speed_m_per_s ** 2
+    # a tail wind pushes at most c w^2 (at standstill); c = 1/2 rho Cd A, or F2
+    w = env.wind_speed_m_per_s
+    f2 = c.road_load_f2_n_per_m2_per_s2
+    drag = f2 * w * w
+    rl = c.road_load
+    if rl.mode == 'coefficients' and rl.f1_n_per_m_per_s < 0.0:
+        # F0 + F1 v + F2 (v - w)|v - w| with F1 < 0: below w at least F0 + F1 w - F2 w^2,
+        # above it at least its vertex value F0 + F1 w - F1^2 / (4 F2)
+        f0, f1 = rl.f0_n, rl.f1_n_per_m_per_s
+        vertex = f1 * f1 / (4.0 * f2) if f2 > 0.0 else math.inf
+        drag = max(drag - f0 - f1 * w, vertex - f0 - f1 * w, 0.0)
     return env.gravity_m_per_s2 * math.sin(theta) + drag / veh.mass_kg
 
 

@@ -206,9 +206,9 @@ def test_torque_limits_from_battery_power_solve_the_loss_quadratic():
 
 @pytest.mark.parametrize('speeds, torques, eta, needle', [
     ((0.0, 12000.0), (-250.0, 250.0), [0.9, 0.9, 1.2, 0.9],
-     'motor.efficiency = 1.2 at [1][0] is out of range: allowed > 0 and <= 1'),
+     'motor.efficiency = 1.2 at [1][0] is out of range: allowed >= 0.01 and <= 1'),
     ((0.0, 12000.0), (-250.0, 250.0), [0.9, 0.0, 0.9, 0.9],
-     'motor.efficiency = 0 at [0][1] is out of range: allowed > 0 and <= 1'),
+     'motor.efficiency = 0 at [0][1] is out of range: allowed >= 0.01 and <= 1'),
     ((0.0, 10000.0), (-250.0, 250.0), [0.9] * 4,
      "motor.efficiency_speeds_rpm = '0..10000' is invalid: allowed a range covering "
      '0..motor.max_rpm (12000) rpm'),
@@ -293,7 +293,7 @@ def test_power_limits_cap_at_the_soc_and_current_limits():
     ((0.0, 0.6, 0.5, 1.0), (300.0, 350.0, 360.0, 400.0),
      'battery.ocv_soc = 0.5 at index 2 is invalid: allowed strictly increasing'),
     ((0.0, 1.2), (300.0, 400.0), 'battery.ocv_soc = 1.2 at index 1 is out of range'),
-    ((0.0, 1.0), (300.0, -4.0), 'battery.ocv_v = -4 at index 1 is out of range: allowed > 0'),
+    ((0.0, 1.0), (300.0, -4.0), 'battery.ocv_v = -4 at index 1 is out of range: allowed >= 1'),
     ((0.0, 1.0), (300.0,), 'battery.ocv_v has 1 values: allowed 1 x 2 = 2'),
 ])
 def test_ocv_reader_errors_are_one_line(soc, ocv, needle):

@@ -102,3 +102,54 @@ def test_a_failure_report_describes_any_drawn_config(raw):
     """The soak's one-line summary of a failing config names fields that exist."""
     line = KF.describe(raw)
     assert '\n' not in line and line.startswith('type=') and 'vehicle.mass_kg=' in line
+
+
+# (flat parameters, the start of the one-line refusal): what the fuzz of the road-load
+# coefficients, battery and motor map groups broke (subnormal capacity or OCV: SOC and current
+# inf; an efficiency of 5e-324: loss inf; F0 of 17 m g: the car reversed within a step)
+REFUSED = [
+    ('ev', {'battery.capacity_kwh': KF.TINY}, 'battery.capacity_kwh = 5e-324 is invalid'),
+    ('ev', {'battery.ocv_v': [KF.TINY, 400.0]}, 'battery.ocv_v = 5e-324 is invalid: allowed >= 1'),
+    ('sedan', {'road_load.mode': 'coefficients', 'road_load.f0_n': 1e5},
+     'road_load.f0_n = 100000.0 is invalid: allowed <= 0.5 m g = 6867 N'),
+    ('sedan', {'road_load.mode': 'coefficients', 'road_load.f0_n': 150.0,
+               'road_load.f1_n_per_m_per_s': -20.0, 'road_load.f2_n_per_m2_per_s2': 0.4},
+     'road_load.f1_n_per_m_per_s = -20.0 is invalid: allowed >= -2 sqrt(F0 F2) = -15.4919'),
+]
+
+
+@pytest.mark.parametrize('name,flat,start', REFUSED)
+def test_what_the_new_groups_broke_is_refused_in_one_line(name, flat, start):
+    from vehicle_longdyn.io.config import config_from_flat, ConfigError
+    with pytest.raises(ConfigError) as info:
+        config_from_flat(flat, load_config(name))
+    assert '\n' not in str(info.value) and str(info.value).startswith(start), str(info.value)
+
+
+def test_a_motor_map_efficiency_of_a_subnormal_is_refused():
+    from vehicle_longdyn.physics import maps
+    with pytest.raises(P.ParameterError) as info:
+        maps.check_efficiency_map((0.0, 12000.0), (-250.0, 250.0), (0.9, KF.TINY, 0.9, 0.9),
+                                  250.0, 12000.0, True)
+    assert str(info.value).startswith('motor.efficiency = 4.94066e-324 at [0][1] is out of '
+                                      'range: allowed >= 0.01')
+
+
+def test_a_fitted_negative_f1_that_keeps_the_road_load_positive_runs():
+    """F0 150 N, F1 -15 N/(m/s), F2 0.4 N/(m/s)^2 (F1 >= -2 sqrt(F0 F2) = -15.49): loads and
+    runs clean over random inputs."""
+    from vehicle_longdyn.io.config import config_from_flat
+    c = config_from_flat({'road_load.mode': 'coefficients', 'road_load.f0_n': 150.0,
+                          'road_load.f1_n_per_m_per_s': -15.0,
+                          'road_load.f2_n_per_m2_per_s2': 0.4}, load_config('sedan'))
+    _fuzz_inputs(c, 1000.0, n_steps=1000, examples=3)
+
+
+def test_ci_slice_of_random_configs_runs_clean():
+    """The CI slice of the soak: 40 drawn configs (every group, the bsfc, motor-efficiency and
+    OCV maps, road-load coefficients) x 400 steps, derandomised; figures printed."""
+    tally = KF.soak(40, 400)
+    print(f'kernel fuzz slice: {tally.drawn} drawn, {tally.refused} refused at load, '
+          f'{tally.run} ran clean, {tally.steps} steps, failures {tally.failures}')
+    assert not tally.failures, tally.examples
+    assert tally.run >= 10

@@ -108,8 +108,9 @@ def check_efficiency_map(speeds_rpm, torques_nm, efficiency, max_torque_nm, max_
     """Load-time check of a motor efficiency map; must cover the envelope (and regen)."""
     check_axis('motor.efficiency_speeds_rpm', speeds_rpm, lo=0.0, hi=50000.0, unit='rpm')
     check_axis('motor.efficiency_torques_nm', torques_nm, lo=-1e5, hi=1e5, unit='N·m')
-    check_values('motor.efficiency', efficiency, len(speeds_rpm), len(torques_nm), lo=0.0,
-                 hi=1.0, lo_open=True, layout='row-major [speed][torque]')
+    # >= 0.01 like every efficiency of the package: 5e-324 made the loss P (1/eta - 1) inf
+    check_values('motor.efficiency', efficiency, len(speeds_rpm), len(torques_nm), lo=0.01,
+                 hi=1.0, layout='row-major [speed][torque]')
     if speeds_rpm[0] > 0.0 or speeds_rpm[-1] < max_rpm:
         _fail('motor.efficiency_speeds_rpm', f'{speeds_rpm[0]:g}..{speeds_rpm[-1]:g}',
               f'a range covering 0..motor.max_rpm ({max_rpm:g}) rpm')
@@ -121,9 +122,10 @@ def check_efficiency_map(speeds_rpm, torques_nm, efficiency, max_torque_nm, max_
 
 
 def check_ocv_curve(soc, ocv_v) -> None:
-    """Load-time check of the OCV table (SOC 0..1 increasing, voltages > 0)."""
+    """Load-time check of the OCV table (SOC 0..1 increasing, voltages >= 1 V: 5e-324 V
+    made the current of a power P / V_oc infinite)."""
     check_curve('battery.ocv_soc', soc, 'battery.ocv_v', ocv_v, x_lo=0.0, x_hi=1.0,
-                y_lo=0.0, y_hi=2000.0, y_unit='V', y_lo_open=True)
+                y_lo=1.0, y_hi=2000.0, y_unit='V')
 
 
 def _pchip_end(h0, h1, m0, m1):

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Tuple
 
-from vehicle_longdyn.physics import sources, tyres
+from vehicle_longdyn.physics import road_load, sources, tyres
 from vehicle_longdyn.physics.errors import fail as _fail, ParameterError  # noqa: F401
 from vehicle_longdyn.physics.parameter_group import (  # noqa: F401 - re-exported
     check_scalar, describe_range, invalid, ParameterGroup, spec)
@@ -258,7 +258,7 @@ class Motor(ParameterGroup):
     efficiency_torques_nm: Tuple[float, ...] = spec((), -1e5, 1e5, unit='N·m', length='eff',
                                                     desc='efficiency map torque breakpoints '
                                                          '(negative = generating)')
-    efficiency: Tuple[float, ...] = spec((), 0.0, 1.0, length='eff',
+    efficiency: Tuple[float, ...] = spec((), 0.01, 1.0, length='eff',
                                          desc='motor + inverter efficiency map, row-major '
                                               '[speed][torque]')
 
@@ -434,12 +434,12 @@ class Battery(ParameterGroup):
     """Traction battery of an electric powertrain (issue 12, physics/battery.py)."""
 
     PREFIX = 'battery'
-    capacity_kwh: float = spec(60.0, 0.0, 1e4, unit='kWh', lo_open=True,
+    capacity_kwh: float = spec(60.0, 0.001, 1e4, unit='kWh',
                                desc='usable energy from SOC 0 to 1 (SOC is energy-based)')
     ocv_soc: Tuple[float, ...] = spec((0.0, 1.0), 0.0, 1.0, length='ocv',
                                       desc='open-circuit voltage table: SOC breakpoints 0..1, '
                                            'increasing')
-    ocv_v: Tuple[float, ...] = spec((350.0, 400.0), 0.0, 2000.0, unit='V', length='ocv',
+    ocv_v: Tuple[float, ...] = spec((350.0, 400.0), 1.0, 2000.0, unit='V', length='ocv',
                                     desc='open-circuit voltage at each battery.ocv_soc')
     resistance_ohm: float = spec(0.0, 0.0, 100.0, unit='ohm', desc='internal resistance R')
     max_discharge_current_a: float = spec(1e5, 0.0, 1e5, unit='A',
@@ -516,6 +516,7 @@ class VehicleConfig:
             _fail('initial.gear', self.initial.gear,
                   f'>= 0 and <= {n} (the gearbox has {n} gears)')
         tyres.model_of(self).check(self)       # combinations that would break the model
+        road_load.check(self)
         sources.source_of(self).check(self)
 
     @property

@@ -88,6 +88,31 @@ def pack(config, p, tab):
     p[WIND] = wind_along_track_m_per_s(config.environment)
 
 
+MAX_F0_PER_WEIGHT = 0.5      # rolling_resistance.f0's upper bound: F0 <= 0.5 m g
+
+
+def check(config):
+    """Refuse target coefficients the model cannot run (``road_load.mode: coefficients``).
+
+    ``F0`` at most ``0.5 m g`` (the physical mode's rolling-resistance range: a dry friction
+    of 17 m g reversed a car within one step), and ``F1 >= -2 sqrt(F0 F2)``, so that
+    ``F0 + F1 v + F2 v^2`` stays >= 0 at every speed (a negative F1 of a fit is fine; a road
+    load that turns into a push is not).
+    """
+    from vehicle_longdyn.physics.errors import fail
+    rl = config.road_load
+    if rl.mode != 'coefficients':
+        return
+    weight = config.vehicle.mass_kg * config.environment.gravity_m_per_s2
+    if rl.f0_n > MAX_F0_PER_WEIGHT * weight:
+        fail('road_load.f0_n', rl.f0_n, f'<= {MAX_F0_PER_WEIGHT:g} m g = '
+             f'{MAX_F0_PER_WEIGHT * weight:.6g} N (rolling_resistance.f0 <= 0.5)')
+    if rl.f1_n_per_m_per_s < -2.0 * math.sqrt(rl.f0_n * rl.f2_n_per_m2_per_s2):
+        fail('road_load.f1_n_per_m_per_s', rl.f1_n_per_m_per_s,
+             f'>= -2 sqrt(F0 F2) = {-2.0 * math.sqrt(rl.f0_n * rl.f2_n_per_m2_per_s2):.6g} '
+             'N/(m/s) (F0 + F1 v + F2 v^2 >= 0 at every speed: else the road load pushes)')
+
+
 def coefficient_road_load_n(speed_m_per_s, *, a_n, b_n_s_per_m, c_n_s2_per_m2, weight_n,
                             grade=0.0, wind_m_per_s=0.0):
     """Road load from coast-down style coefficients (A, B, C, m g), N; arrays broadcast."""
