@@ -13,7 +13,7 @@ import re
 
 from nav_msgs.msg import Odometry
 
-from conftest import config_path, START_TIMEOUT_S
+from conftest import config_path, WARM_UP_TIMEOUT_S
 
 PERIOD_NS = 10_000_000      # sedan: 100 Hz outputs
 
@@ -28,8 +28,9 @@ def test_cold_start_compiles_before_the_timers_and_runs_every_tick(ros, launch_e
     odom = ros.record(Odometry, '/odom', 1000)
     proc = launch_exe('sim', params_files=[config_path('sedan.yaml')],
                       env={'NUMBA_CACHE_DIR': str(cache)})
+    # a bounded wait for the compile (75-140 s on a loaded 2-core machine), then 150 ticks
     assert ros.spin_until(lambda: len(odom.messages) >= 150 or not proc.running(),
-                          START_TIMEOUT_S), proc.output()
+                          WARM_UP_TIMEOUT_S), proc.output()
     proc.interrupt()
     log = proc.output()
     assert any(files for _, _, files in os.walk(cache)), 'a fresh compile fills the cache'
