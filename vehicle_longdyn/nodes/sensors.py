@@ -8,9 +8,9 @@ its variance), the stamped ``velocity`` (TwistStamped), ``accel`` (AccelStamped)
 ``~/ground_truth/<output>``. A stamp is the time the value was true; an output with latency
 is published that many ticks later (nothing until then).
 
-The stamped and ground-truth topics are published only while they have a subscriber (a
-publish costs about as much as the physics of a tick; nobody sees the difference, since a
-message without a subscriber goes nowhere).
+Every message is kept preserialized and published raw (nodes/raw_output.py). The stamped
+and ground-truth topics are published only while they have a subscriber (nobody sees the
+difference, since a message without a subscriber goes nowhere).
 """
 
 from __future__ import annotations
@@ -23,41 +23,45 @@ from vehicle_longdyn.interfaces import (BASE_FRAME, GROUND_TRUTH_PREFIX, NS_PER_
                                         SENSED_OUTPUTS)
 from vehicle_longdyn.io.sensors import SensorModel
 from vehicle_longdyn.nodes.common import OUTPUT_QOS
+from vehicle_longdyn.nodes.raw_output import RawOutput
 
 PLAIN = ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed')   # Float64 topics
 
 
-def _stamp(header, stamp_ns: int) -> None:
-    header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
+STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 
 
 class SensedOutputs:
-    """Publishers and preallocated messages of the sensed outputs of one sim node."""
+    """Publishers and preserialized messages of the sensed outputs of one sim node."""
 
     def __init__(self, node, settings, rate_hz: float):
         self.model = SensorModel(settings, rate_hz)
         for name, asked, applied in self.model.rounded:
             node.get_logger().info(f'{name} = {asked:g} s is applied as {applied:g} s (whole '
                                    f'ticks of 1 / rate_hz)')
-        self._plain = {name: (node.create_publisher(Float64, name, OUTPUT_QOS), Float64())
-                       for name in PLAIN}
-        self._truth = {name: (node.create_publisher(Float64, GROUND_TRUTH_PREFIX + name,
-                                                    OUTPUT_QOS), Float64())
+        self._plain = {name: RawOutput(node, Float64, name, OUTPUT_QOS) for name in PLAIN}
+        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS,
+                                       on_demand=True)
                        for name in SENSED_OUTPUTS}
-        self._pub_odom = node.create_publisher(Odometry, 'odom', OUTPUT_QOS)
-        self._pub_velocity = node.create_publisher(TwistStamped, 'velocity', OUTPUT_QOS)
-        self._pub_accel = node.create_publisher(AccelStamped, 'accel', OUTPUT_QOS)
-        self._pub_wrench = node.create_publisher(WrenchStamped, 'wrench', OUTPUT_QOS)
-        self._odom = Odometry()
-        self._odom.header.frame_id = ODOM_FRAME
-        self._odom.child_frame_id = BASE_FRAME
-        self._odom.pose.pose.orientation.w = 1.0
-        self._odom.twist.covariance[0] = self.model.channels['speed'].variance
-        self._velocity = TwistStamped()
-        self._accel = AccelStamped()
-        self._wrench = WrenchStamped()
-        for msg in (self._velocity, self._accel, self._wrench):
-            msg.header.frame_id = BASE_FRAME
+        odom = Odometry()
+        odom.header.frame_id = ODOM_FRAME
+        odom.child_frame_id = BASE_FRAME
+        odom.pose.pose.orientation.w = 1.0
+        odom.twist.covariance[0] = self.model.channels['speed'].variance
+        self._odom = RawOutput(node, Odometry, 'odom', OUTPUT_QOS, odom,
+                               STAMP + ('pose.pose.position.x', 'twist.twist.linear.x'))
+        self._velocity, self._accel, self._wrench = (
+            RawOutput(node, msg_type, topic, OUTPUT_QOS, _in_base_frame(msg_type()),
+                      STAMP + (field,), on_demand=True)
+            for msg_type, topic, field in ((TwistStamped, 'velocity', 'twist.linear.x'),
+                                           (AccelStamped, 'accel', 'accel.linear.x'),
+                                           (WrenchStamped, 'wrench', 'wrench.force.x')))
+
+    @property
+    def outputs(self):
+        """Every output of this sensor model (:class:`RawOutput`)."""
+        return (list(self._plain.values()) + list(self._truth.values())
+                + [self._odom, self._velocity, self._accel, self._wrench])
 
     def reset(self) -> None:
         """Back to the start (the same noise again; queued samples dropped)."""
@@ -69,35 +73,24 @@ class SensedOutputs:
                 'acceleration': state.acceleration_m_per_s2,
                 'tractive_force': state.tractive_force_n,
                 'engine_speed': state.engine_speed_rad_per_s, 'slip': state.slip}
-        for name, (pub, msg) in self._truth.items():
-            if pub.get_subscription_count():
-                msg.data = float(true[name])
-                pub.publish(msg)
+        for name, out in self._truth.items():
+            out.publish(true[name])        # on demand: only while someone listens
         due = self.model.sample(tick_ns, true, {'speed': float(state.distance_m)})
-        # Messages are reused: publish() serialises synchronously.
-        for name, (pub, msg) in self._plain.items():
+        for name, out in self._plain.items():
             sample = due.get(name)
             if sample is not None:
-                msg.data = sample.value
-                pub.publish(msg)
+                out.publish(sample.value)
         speed = due.get('speed')
         if speed is not None:
-            odom = self._odom
-            _stamp(odom.header, speed.stamp_ns)
-            odom.pose.pose.position.x = speed.extra
-            odom.twist.twist.linear.x = speed.value
-            self._pub_odom.publish(odom)
-            if self._pub_velocity.get_subscription_count():
-                _stamp(self._velocity.header, speed.stamp_ns)
-                self._velocity.twist.linear.x = speed.value
-                self._pub_velocity.publish(self._velocity)
-        accel = due.get('acceleration')
-        if accel is not None and self._pub_accel.get_subscription_count():
-            _stamp(self._accel.header, accel.stamp_ns)
-            self._accel.accel.linear.x = accel.value
-            self._pub_accel.publish(self._accel)
-        force = due.get('tractive_force')
-        if force is not None and self._pub_wrench.get_subscription_count():
-            _stamp(self._wrench.header, force.stamp_ns)
-            self._wrench.wrench.force.x = force.value
-            self._pub_wrench.publish(self._wrench)
+            sec, nsec = divmod(speed.stamp_ns, NS_PER_S)
+            self._odom.publish(sec, nsec, speed.extra, speed.value)
+            self._velocity.publish(sec, nsec, speed.value)
+        for out, name in ((self._accel, 'acceleration'), (self._wrench, 'tractive_force')):
+            sample = due.get(name)
+            if sample is not None:
+                out.publish(*divmod(sample.stamp_ns, NS_PER_S), sample.value)
+
+
+def _in_base_frame(msg):
+    msg.header.frame_id = BASE_FRAME
+    return msg

@@ -53,6 +53,7 @@ from vehicle_longdyn.nodes.inputs import PolledInputs
 from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.nodes.parameters import (declare_parameters, runtime_parameter_names,
                                               with_changes)
+from vehicle_longdyn.nodes.raw_output import RawOutput
 from vehicle_longdyn.nodes.sensors import SensedOutputs
 from vehicle_longdyn.nodes.settings import sim_parameter_specs, SIM_PARAMETERS
 from vehicle_longdyn.nodes.tick_clock import Due, TickClock
@@ -64,17 +65,16 @@ from vehicle_longdyn.physics.records import MAX_ABS_GRADE
 WARN_PERIOD_S = 2.0             # throttled warnings: at most one per key and period
 STOPPED_WARN_PERIOD_S = 10.0    # a stopped clock: one warning per this many seconds (wall)
 MIN_WALL_PERIOD_S = 0.0005      # publish_clock pacing timer period floor (catch-up does the rest)
+JOINT_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'position[0]', 'position[1]',
+                'position[2]', 'velocity[0]', 'velocity[1]', 'velocity[2]')
 
 
-class _OutputMessages:
-    """One preallocated message per output (building ROS messages per tick is the cost)."""
-
-    def __init__(self):
-        self.clock = ClockMsg()
-        self.gear = Int8()
-        self.fuel_rate, self.battery_power, self.battery_soc = Float64(), Float64(), Float64()
-        self.joints = JointState()
-        self.joints.name = list(JOINT_NAMES)
+def _joint_states() -> JointState:
+    msg = JointState()
+    msg.name = list(JOINT_NAMES)
+    msg.position = [0.0] * len(JOINT_NAMES)
+    msg.velocity = [0.0] * len(JOINT_NAMES)
+    return msg
 
 
 class SimNode(Node):
@@ -132,15 +132,15 @@ class SimNode(Node):
         # speed, wheel_speed, tractive_force, slip, engine_speed, odom, the stamped outputs and
         # ~/ground_truth/*, through the sensor model (nodes/sensors.py)
         self._outputs = SensedOutputs(self, self._sensor_settings, node_cfg.rate_hz)
-        self._pub_gear = self.create_publisher(Int8, 'current_gear', OUTPUT_QOS)
-        self._pub_joints = self.create_publisher(JointState, 'joint_states', OUTPUT_QOS)
-        self._pub_fuel_rate = self.create_publisher(Float64, 'fuel_rate', OUTPUT_QOS)
-        self._pub_battery_power = self.create_publisher(Float64, 'battery_power', OUTPUT_QOS)
-        self._pub_battery_soc = self.create_publisher(Float64, 'battery_soc', OUTPUT_QOS)
-        self._pub_clock = (self.create_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
+        # Preserialized messages, published raw (nodes/raw_output.py).
+        self._pub_gear = RawOutput(self, Int8, 'current_gear', OUTPUT_QOS)
+        self._pub_joints = RawOutput(self, JointState, 'joint_states', OUTPUT_QOS,
+                                     _joint_states(), JOINT_FIELDS)
+        self._pub_energy = [RawOutput(self, Float64, topic, OUTPUT_QOS)
+                            for topic in ('fuel_rate', 'battery_power', 'battery_soc')]
+        self._pub_clock = (RawOutput(self, ClockMsg, CLOCK_TOPIC, CLOCK_QOS,
+                                     fields=('clock.sec', 'clock.nanosec'))
                            if node_cfg.publish_clock else None)
-
-        self._msgs = _OutputMessages()
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health_report)
 
@@ -336,34 +336,24 @@ class SimNode(Node):
                                  'this tick not published (call ~/reset)')
             return
         sec, nsec = divmod(self._tick_ns, NS_PER_S)
-        out = self._msgs
         if self._pub_clock is not None:
-            out.clock.clock.sec, out.clock.clock.nanosec = sec, nsec
-            self._pub_clock.publish(out.clock)
-        # Messages are reused: publish() serialises synchronously.
+            self._pub_clock.publish(sec, nsec)
         self._outputs.publish(self._tick_ns, st)
-        for pub, msg, value in ((self._pub_fuel_rate, out.fuel_rate, st.fuel_rate_g_per_s),
-                                (self._pub_battery_power, out.battery_power,
-                                 st.battery_power_w),
-                                (self._pub_battery_soc, out.battery_soc, st.battery_soc)):
-            msg.data = float(value)
-            pub.publish(msg)
-        out.gear.data = int(st.gear)
-        self._pub_gear.publish(out.gear)
-
-        joints = out.joints
-        joints.header.stamp.sec, joints.header.stamp.nanosec = sec, nsec
-        joints.position = [float(st.front_wheel_angle_rad), float(st.rear_wheel_angle_rad),
-                           float(st.engine_angle_rad)]
-        joints.velocity = [float(st.front_wheel_speed_rad_per_s),
-                           float(st.rear_wheel_speed_rad_per_s),
-                           float(st.engine_speed_rad_per_s)]
-        self._pub_joints.publish(joints)
+        fuel_rate, battery_power, battery_soc = self._pub_energy
+        fuel_rate.publish(st.fuel_rate_g_per_s)
+        battery_power.publish(st.battery_power_w)
+        battery_soc.publish(st.battery_soc)
+        self._pub_gear.publish(int(st.gear))
+        self._pub_joints.publish(sec, nsec, st.front_wheel_angle_rad, st.rear_wheel_angle_rad,
+                                 st.engine_angle_rad, st.front_wheel_speed_rad_per_s,
+                                 st.rear_wheel_speed_rad_per_s, st.engine_speed_rad_per_s)
 
     # ------------------------------------------------------------------ diagnostics
     def _health_report(self, elapsed_s: float):
         """The sim's DiagnosticStatus: (level, message, values); docs/interfaces.md."""
         self._inputs.take()       # inputs_received counts what has arrived, ticks or not
+        for output in self._outputs.outputs:
+            output.refresh()      # on-demand subscriber counts, in case an event was lost
         st = self._settings
         ticks, sim_s = self._ticks, self._sim.time_s
         rate = (ticks - self._report_ticks) / elapsed_s
