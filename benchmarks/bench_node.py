@@ -13,16 +13,21 @@ executable, started with ``config/sedan.yaml`` in its own ROS domain (localhost 
 4. Figure 1 again with the plant a controller is tuned against (issue 11): every sensor model
    on (noise, bias, quantisation, latency; :data:`PLANT`) and the engine and brake actuator
    dynamics.
+5. Figure 4 at 100 Hz with the ``cruise`` node holding 20 m/s (cmd_speed every 0.1 s): the
+   sim's CPU and the cruise node's.
+6. Figure 1 at 100 Hz under a flood on all four inputs (``--flood``, 10 kHz each by default,
+   test/node_fuzz.py with four publisher processes; issue 14 item 4).
 
 Run: ``source install/setup.bash; python benchmarks/bench_node.py [--window 30]``.
-Goals (issue 3, and issue 11 with sensors and actuators on): rate within 1 % of nominal, p99
-gap < 1.5x nominal at 100 Hz, CPU < 15 % at 100 Hz, latency <= 2 publish periods, >= 20x real
-time with publish_clock.
+Goals (issue 3, and issue 11 with sensors and actuators on; issue 14 under the flood): rate
+within 1 % of nominal, p99 gap < 1.5x nominal at 100 Hz, CPU < 15 % at 100 Hz, latency <= 2
+publish periods, >= 20x real time with publish_clock.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -125,17 +130,65 @@ class Bench:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.005)
 
-    def rate(self, rate_hz, window_s, plant=False):
+    def start_cruise(self):
+        self.count += 1
+        log = open(os.path.join(self.workdir, f'cruise_{self.count}.log'), 'w')
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain))
+        return subprocess.Popen([installed_executable('cruise')], stdout=log,
+                                stderr=subprocess.STDOUT, env=env)
+
+    def start_flood(self, rate_hz, duration_s):
+        log = open(os.path.join(self.workdir, 'flooder.log'), 'w')
+        return subprocess.Popen([sys.executable, os.path.join(REPO, 'test', 'node_fuzz.py'),
+                                 'flood', '--rate', repr(rate_hz), '--duration',
+                                 repr(duration_s), '--processes', '4'],
+                                stdout=subprocess.PIPE, stderr=log, text=True,
+                                env=dict(os.environ, ROS_DOMAIN_ID=str(self.domain)))
+
+    def rate(self, rate_hz, window_s, plant=False, cruise=False, flood_hz=0.0):
+        """Figure 1 (and 4); ``cruise``: with the cruise node holding 20 m/s (its CPU too);
+        ``flood_hz``: under a flood on all four inputs (test/node_fuzz.py, four processes)."""
         from std_msgs.msg import Float64
-        proc = self.start_sim(rate_hz=rate_hz, physics_rate_hz=1000.0, **(PLANT if plant else {}))
+        overrides = dict(PLANT if plant else {})
+        if flood_hz:
+            overrides.update({'input_timeout_s': 0.0})
+        proc = self.start_sim(rate_hz=rate_hz, physics_rate_hz=1000.0, **overrides)
         arrivals = []
         sub = self.node.create_subscription(
             Float64, '/speed', lambda m: arrivals.append(time.monotonic_ns()), 100)
         self.spin_until(lambda: len(arrivals) > 10, 120.0)
+        helper = flooder = None
+        if cruise:
+            helper = self.start_cruise()
+            cmd = self.node.create_publisher(Float64, '/cmd_speed', 10)
+            throttles = []
+            watch = self.node.create_subscription(Float64, '/throttle',
+                                                  lambda m: throttles.append(m.data), 10)
+            self.spin_until(lambda: len(throttles) > 5, 120.0)    # the cruise is driving
+            timer = self.node.create_timer(0.1, lambda: cmd.publish(Float64(data=20.0)))
+        if flood_hz:
+            flooder = self.start_flood(flood_hz, window_s + 30.0)
+            self.spin_for(8.0)                     # the flooders start (4 rclpy processes)
+            if flooder.poll() is not None:
+                raise RuntimeError(f'the flooder ended: {flooder.communicate()[0]}')
         self.spin_for(2.0)                                 # settle after start-up
         start_n, cpu0, t0 = len(arrivals), cpu_seconds(proc.pid), time.monotonic()
+        helper_cpu0 = cpu_seconds(helper.pid) if helper else 0.0
         self.spin_for(window_s)
         end_n, cpu1, t1 = len(arrivals), cpu_seconds(proc.pid), time.monotonic()
+        helper_cpu1 = cpu_seconds(helper.pid) if helper else 0.0
+        flood = ''
+        if flooder:
+            flooder.send_signal(15)
+            out, _ = flooder.communicate(timeout=60)
+            sent = json.loads(out.strip().splitlines()[-1])
+            flood = (f' [flood on all four inputs: {sent["rate_per_topic_hz"]:.0f} msg/s each '
+                     f'(slowest input; goal 10 kHz), {sent["processes"]} publisher processes]')
+        if helper:
+            self.node.destroy_timer(timer)
+            self.node.destroy_subscription(watch)
+            self.node.destroy_publisher(cmd)
+            self.stop(helper)
         self.stop(proc, [sub])
         window = np.asarray(arrivals[start_n:end_n], dtype=np.int64)
         gaps_ms = np.diff(window) / 1e6
@@ -146,7 +199,9 @@ class Bench:
               f'{np.percentile(gaps_ms, 50):.3f} ms p99 {np.percentile(gaps_ms, 99):.3f} ms '
               f'({np.percentile(gaps_ms, 99) / period_ms:.2f}x nominal), max '
               f'{gaps_ms.max():.2f} ms, sim CPU {100 * (cpu1 - cpu0) / (t1 - t0):.1f} % '
-              'of one core' + (' [sensors + actuator dynamics on]' if plant else ''))
+              'of one core' + (' [sensors + actuator dynamics on]' if plant else '')
+              + (f', cruise CPU {100 * (helper_cpu1 - helper_cpu0) / (t1 - t0):.1f} % of one '
+                 'core [the cruise node holding 20 m/s]' if helper else '') + flood)
 
     def latency(self, window_s):
         from std_msgs.msg import Float64, Int8
@@ -204,6 +259,10 @@ class Bench:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--window', type=float, default=30.0, help='seconds per figure')
+    parser.add_argument('--flood', type=float, default=10000.0,
+                        help='figure 6: messages/s on each input (0: no flood figure)')
+    parser.add_argument('--only', choices=('rate', 'latency', 'rtf', 'plant', 'cruise', 'flood'),
+                        help='only these figures (1, 2, 3, 4, 5 or 6)')
     args = parser.parse_args(argv)
     domain = claim_domain_id()
     workdir = tempfile.mkdtemp(prefix='bench_node_')
@@ -211,12 +270,18 @@ def main(argv=None):
     try:
         print(f'sim node benchmark ({args.window:g} s per figure, ROS_DOMAIN_ID {domain}, '
               f'{os.cpu_count()} CPUs)')
-        bench.rate(100.0, args.window)
-        bench.rate(1000.0, args.window)
-        bench.latency(args.window)
-        bench.real_time_factor(args.window)
-        bench.rate(100.0, args.window, plant=True)
-        bench.rate(1000.0, args.window, plant=True)
+        w = args.window
+        figures = [
+            ('rate', lambda: bench.rate(100.0, w)), ('rate', lambda: bench.rate(1000.0, w)),
+            ('latency', lambda: bench.latency(w)), ('rtf', lambda: bench.real_time_factor(w)),
+            ('plant', lambda: bench.rate(100.0, w, plant=True)),
+            ('plant', lambda: bench.rate(1000.0, w, plant=True)),
+            ('cruise', lambda: bench.rate(100.0, w, plant=True, cruise=True))]
+        if args.flood:
+            figures.append(('flood', lambda: bench.rate(100.0, w, flood_hz=args.flood)))
+        for name, figure in figures:
+            if args.only in (None, name):
+                figure()
     finally:
         bench.close()
         release_domain_id(domain)
