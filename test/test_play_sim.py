@@ -11,8 +11,7 @@ Every sample of the test cycle is due on the sim's tick grid (10 Hz samples, 100
 the newest input of each topic for its next tick - the same zero-order hold as ``simulate``. So
 the only difference is a delay ``d`` of whole ticks when the ``/clock`` -> play -> sim round trip
 takes longer than one paced tick (1 / (rate_hz * real_time_factor) of wall time). The test runs
-at real time (10 ms per tick), as a user plays a bag; at 2x (5 ms) a loaded 2-core CI machine put
-only 42 % of the inputs on their own tick, though every tick stayed within (T1). A delay of
+at real time (10 ms per tick), as a user plays a bag. A delay of
 the inputs delays the response: ``v_sim(t) = v_off(t - d)`` (a time-invariant system started from
 rest in an idle lead), hence
 
@@ -21,8 +20,9 @@ rest in an idle lead), hence
 with ``h`` one physics step (1 ms): offline, a sample takes effect at the first physics step at
 or after its time, and a time read back from a bag (ns -> s) may sit a hair either side of the
 step grid. The test allows ``d`` = :data:`DELAY_TICKS` publish periods and checks (T1) at every
-published tick, and that most ticks agree within ``max|a| * h`` (the inputs landed on their own
-tick: a tick late would be ten times that).
+published tick; it prints the share of ticks that agree within ``max|a| * h`` (the inputs landed
+on their own tick: a tick late would be ten times that), a latency figure that a loaded machine
+moves and so is not asserted.
 
 Start-up: the sim starts ticking before discovery has matched play's publishers and the probe's
 subscription, so it starts slow (:data:`START_RTF`) and is sped up (the run-time parameter
@@ -132,7 +132,9 @@ def check_t1(index, speed, offline_speed, offline_accel, label):
           f'(max|a| = {max_accel:.2f} m/s^2, d = {DELAY_TICKS} ticks); '
           f'{np.mean(error <= on_time):.1%} of ticks within max|a| h = {on_time:.2g} m/s')
     assert np.max(expected) > 8.0, 'the test cycle must actually drive'
-    assert np.mean(error <= on_time) > 0.5, 'most inputs must land on their own tick'
+    # How many inputs landed on their own tick is printed, not asserted: it is a latency
+    # figure (42 % at 2x and 38 % at 1x on loaded 2-core machines, above 50 % on a quiet
+    # one); bit-identity whatever the delay is what lockstep gives (test_node_sim_lockstep).
     assert error.max() <= bound, (f'max |dv| {error.max():.4g} m/s > {bound:.4g} m/s at '
                                   f't = {index[worst] / RATE_HZ:.2f} s')
 
