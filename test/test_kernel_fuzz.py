@@ -96,6 +96,22 @@ def test_an_axle_never_carries_more_than_the_weight():
     assert s.speed_m_per_s > 0.0 and s.front_normal_load_n == 0.0     # the front axle lifted
 
 
+def test_a_subnormal_wheelbase_on_a_grade_keeps_the_loads_finite():
+    """h / L = 0.55 / 5e-324 overflows: the grade's transfer is at most the weight (the kernel
+    fuzz: NaN loads, every output NaN): the loads stay finite, within 0 and the weight."""
+    c = load_config('sedan')
+    c = dataclasses.replace(c, vehicle=dataclasses.replace(c.vehicle, wheelbase_m=KF.TINY))
+    sim = Simulator(c, 1000.0)
+    weight = c.vehicle.mass_kg * c.environment.gravity_m_per_s2
+    sim.advance(50, 0.3, 0.0, 1, 0.1)
+    s = sim.state
+    assert math.isfinite(s.speed_m_per_s)
+    for fz in (s.front_normal_load_n, s.rear_normal_load_n):
+        assert 0.0 <= fz <= weight
+    assert s.front_normal_load_n + s.rear_normal_load_n == pytest.approx(
+        weight / math.sqrt(1.01), rel=1e-12)                          # m g cos(theta)
+
+
 @settings(max_examples=5, derandomize=True, **KF.FUZZ_SETTINGS)
 @given(KF.configs())
 def test_a_failure_report_describes_any_drawn_config(raw):

@@ -51,6 +51,8 @@ def static_loads(p, cth, sth):
     dfz = 0.0
     if p[WHEELBASE] > 0.0 and p[CG_HEIGHT] > 0.0:
         dfz = m * (g * sth) * p[CG_HEIGHT] / p[WHEELBASE]
+        # at most the weight (a subnormal wheelbase made it inf and the loads inf - inf)
+        dfz = min(max(dfz, -fz), fz)
     return fz * p[FRONT_FRACTION] - dfz, fz * (1.0 - p[FRONT_FRACTION]) + dfz
 
 
