@@ -55,3 +55,28 @@ def test_clock_stamper_orders_by_publication_and_maps_to_sim_time():
     assert st.ready() == [(2000, 'b')]
     st.push(31, 'c')
     assert st.ready() == [] and st.ready(everything=True) == [(3000, 'c')]
+
+
+def test_clock_stamper_keeps_publication_order_across_streams_that_arrive_late():
+    """A subscriber behind its publisher takes one topic's backlog before another's: speed of
+    ticks 2 and 3 arrives before wheel_speed of tick 2. Nothing is released ahead of a stream
+    still delivering, so the written order is the publication order."""
+    st = ClockStamper(stale_ns=1000)
+    assert st.on_clock(100, 10)                       # /clock of tick k published at 100 k
+    st.push(101, ('speed', 1), stream='speed')
+    st.push(102, ('wheel_speed', 1), stream='wheel_speed')
+    assert st.on_clock(200, 20) and st.on_clock(300, 30)
+    assert st.ready() == [(10, ('speed', 1))]          # wheel_speed 1 waits for speed 2
+    st.push(201, ('speed', 2), stream='speed')
+    st.push(301, ('speed', 3), stream='speed')
+    assert st.ready() == [(10, ('wheel_speed', 1))]    # speed 2 waits: wheel_speed 2 not in
+    st.push(202, ('wheel_speed', 2), stream='wheel_speed')
+    assert st.ready() == [(20, ('speed', 2)), (20, ('wheel_speed', 2))]
+    st.push(302, ('wheel_speed', 3), stream='wheel_speed')
+    assert st.on_clock(400, 40)
+    assert st.ready() == [(30, ('speed', 3))]         # wheel_speed 3 waits for speed 4
+    st.push(401, ('speed', 4), stream='speed')
+    assert st.ready() == [(30, ('wheel_speed', 3))]
+    # streams that stopped (nothing within stale_ns of the newest clock) hold nothing back
+    assert st.on_clock(2000, 200)
+    assert st.ready() == [(40, ('speed', 4))]

@@ -114,13 +114,21 @@ class ClockStamper:
     to sim time k (the sim publishes ``/clock``, then that tick's outputs).  A message
     published before the first clock sample has no known sim time: it is counted in
     :attr:`unstamped` and dropped.
+
+    Messages given a ``stream`` (their topic) come out in publication order across streams:
+    a subscriber that falls behind takes each topic's queue in its own order, so a message of
+    one topic may arrive after a later one of another. A message is released only once every
+    stream still delivering (its newest message published within ``stale_ns`` of the newest
+    clock sample) has delivered one published at or after it.
     """
 
-    def __init__(self, history: int = 20000):
+    def __init__(self, history: int = 20000, stale_ns: int = 500_000_000):
         self._sources: List[int] = []
         self._values: List[int] = []
         self._pending: List[Tuple[int, int, Hashable]] = []
+        self._latest: Dict[Hashable, int] = {}
         self._history = history
+        self._stale_ns = stale_ns
         self._order = 0
         self.unstamped = 0
 
@@ -135,9 +143,11 @@ class ClockStamper:
             del self._values[:-self._history]
         return True
 
-    def push(self, source_ns: int, item: Any) -> None:
+    def push(self, source_ns: int, item: Any, stream: Optional[Hashable] = None) -> None:
         self._order += 1
         self._pending.append((int(source_ns), self._order, item))
+        if stream is not None:
+            self._latest[stream] = max(self._latest.get(stream, 0), int(source_ns))
 
     def ready(self, everything: bool = False) -> List[Tuple[int, Any]]:
         """``[(sim_ns, item)]`` that can be stamped now (all of them with ``everything``)."""
@@ -147,8 +157,12 @@ class ClockStamper:
             batch, self._pending = self._pending, []
         else:
             newest = self._sources[-1]
-            batch = [p for p in self._pending if p[0] < newest]
-            self._pending = [p for p in self._pending if p[0] >= newest]
+            cutoff = newest
+            for last in self._latest.values():
+                if newest - last <= self._stale_ns:     # still delivering: wait for it
+                    cutoff = min(cutoff, last + 1)
+            batch = [p for p in self._pending if p[0] < cutoff]
+            self._pending = [p for p in self._pending if p[0] >= cutoff]
         batch.sort(key=lambda p: (p[0], p[1]))
         out = []
         for source_ns, _, item in batch:

@@ -214,7 +214,7 @@ class CoastdownNode(Node):
                 return
             source_ns = int(info.get('source_timestamp', 0) or 0) if info else 0
             if self._use_sim_time and source_ns > 0:
-                self._stamper.push(source_ns, (name, msg.data))
+                self._stamper.push(source_ns, (name, msg.data), stream=name)
                 self._flush()
             else:
                 # Wall time: the publication time itself (the node clock is system time).
