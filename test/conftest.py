@@ -149,6 +149,18 @@ class NodeProcess:
         self.returncode = self.proc.wait(timeout=STOP_TIMEOUT_S)
 
 
+def spawn(cmd: List[str], log_path: str, ros_domain: int, cwd,
+          env: Optional[Dict[str, str]] = None) -> NodeProcess:
+    """Start ``cmd`` in the test's ROS domain, its output to ``log_path``."""
+    child_env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0',
+                     ROS_DOMAIN_ID=str(ros_domain))
+    child_env.update(env or {})
+    with open(log_path, 'w') as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env,
+                                cwd=str(cwd))
+    return NodeProcess(proc, log_path)
+
+
 def warm_installed_kernel(ros_domain: int, tmp_path) -> None:
     """Once per session: start the installed sim until its kernel is compiled and cached.
 
@@ -157,14 +169,9 @@ def warm_installed_kernel(ros_domain: int, tmp_path) -> None:
     """
     if _kernel_warm:
         return
-    log_path = str(tmp_path / 'sim_warm_up.log')
-    child_env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0',
-                     ROS_DOMAIN_ID=str(ros_domain))
-    with open(log_path, 'w') as log:
-        proc = subprocess.Popen([installed_executable('sim'), '--ros-args', '--params-file',
-                                 config_path('sedan.yaml')], stdout=log,
-                                stderr=subprocess.STDOUT, env=child_env, cwd=str(tmp_path))
-    node = NodeProcess(proc, log_path)
+    node = spawn([installed_executable('sim'), '--ros-args', '--params-file',
+                  config_path('sedan.yaml')], str(tmp_path / 'sim_warm_up.log'), ros_domain,
+                 tmp_path)
     deadline = time.monotonic() + WARM_UP_TIMEOUT_S
     try:
         while node.running() and time.monotonic() < deadline:
@@ -198,14 +205,8 @@ def launch_exe(ros_domain, tmp_path):
             for path in params_files:
                 cmd += ['--params-file', str(path)]
             cmd += list(ros_args)
-        log_path = str(tmp_path / f'{name}_{len(started)}.log')
-        child_env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0',
-                         ROS_DOMAIN_ID=str(ros_domain))
-        child_env.update(env or {})
-        with open(log_path, 'w') as log:
-            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env,
-                                    cwd=str(tmp_path))
-        node = NodeProcess(proc, log_path)
+        node = spawn(cmd, str(tmp_path / f'{name}_{len(started)}.log'), ros_domain, tmp_path,
+                     env)
         started.append(node)
         return node
 
