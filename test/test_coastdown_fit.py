@@ -22,6 +22,7 @@ from vehicle_longdyn.coastdown import (CoastdownError, CoastRun, find_coast_segm
                                        fit_coastdown, fit_two_point, riccati_speed,
                                        RunMarker, two_point_bands)
 from vehicle_longdyn.coastdown.fit import SETTLE_S
+from vehicle_longdyn.coastdown.methods import fit_trace, riccati_jacobian
 from vehicle_longdyn.coastdown.synthetic import coast_run, coast_runs, CoastTruth
 from vehicle_longdyn.io.config import config_from_flat, load_config
 from vehicle_longdyn.physics.model import constant_inputs, simulate
@@ -108,6 +109,55 @@ def test_riccati_matches_numerical_ode(a, b, d):
                     t_eval=t, rtol=1e-12, atol=1e-12).y[0]
     np.testing.assert_allclose(riccati_speed(t, 30.0, a, b, d), np.maximum(ref, 0.0),
                                rtol=1e-7, atol=1e-7)
+
+
+def central_jacobian(t, v0, a, b, d, rel=1e-5):
+    """d v / d (a, b, d, v0) by central differences of riccati_speed (the oracle)."""
+    p = np.array([a, b, d, v0])
+    cols = []
+    for k in range(4):
+        h = rel * max(abs(p[k]), 1e-6)
+        hi, lo = p.copy(), p.copy()
+        hi[k] += h
+        lo[k] -= h
+        cols.append((riccati_speed(t, hi[3], *hi[:3]) - riccati_speed(t, lo[3], *lo[:3]))
+                    / (2.0 * h))
+    return np.column_stack(cols)
+
+
+@pytest.mark.parametrize('a, b, d', [(0.1, 5e-4, 2.8e-4), (0.1, 0.0, 2.8e-4),
+                                     (0.25, 0.01, 4e-4)])
+def test_riccati_jacobian_against_central_differences(a, b, d):
+    """The exact derivatives by (a, b, d, v0), up to and past the stop (v = 0: all zero)."""
+    t = np.linspace(0.0, 400.0, 801)
+    v = riccati_speed(t, 30.0, a, b, d)
+    assert v[-1] == 0.0 and v[0] > 0.0          # the window holds the stop
+    moving = v > 0.5                            # central differences straddle the kink at 0
+    jac = riccati_jacobian(t, 30.0, a, b, d)
+    ref = central_jacobian(t, 30.0, a, b, d)
+    scale = np.max(np.abs(ref[moving]), axis=0)
+    np.testing.assert_array_less(np.max(np.abs(jac[moving] - ref[moving]), axis=0),
+                                 1e-6 * scale)
+    assert np.all(jac[v == 0.0] == 0.0)
+
+
+def test_trace_fit_is_the_least_squares_stationary_point():
+    """J^T r = 0 at the fit to rounding (J by central differences), not where an optimiser's
+    cost tolerance stopped: scipy 1.11's MINPACK left f1 1.3e-6 off it, so the same log in SI
+    and in km/h fitted 1.3e-6 apart; a 1-ulp change of every speed now moves f1 by < 1e-10."""
+    truth = CoastTruth(mass_kg=1400.0, rotating_inertia_kg_m2=0.0, wheel_radius_m=0.3,
+                       f0_n=150.0, f1_n_s_per_m=0.7, c_n_s2_per_m2=0.4)
+    run = coast_run(truth, speed_sigma_m_per_s=0.03, seed=11, with_force=False)
+    fit = fit_trace(run)
+    t = run.time_s - run.time_s[0]
+    jac = central_jacobian(t, fit.v0_m_per_s, *fit.coefficients)
+    r = riccati_speed(t, fit.v0_m_per_s, *fit.coefficients) - run.speed_m_per_s
+    grad = np.abs(jac.T @ r) / (np.sqrt(np.sum(jac * jac, axis=0)) * np.sqrt(r @ r))
+    np.testing.assert_array_less(grad, 1e-10)
+    nudged = CoastRun(run.time_s, np.nextafter(run.speed_m_per_s, np.inf),
+                      mass_kg=run.mass_kg, direction=run.direction, label=run.label)
+    again = fit_trace(nudged)
+    np.testing.assert_allclose(again.coefficients, fit.coefficients, rtol=1e-10)
 
 
 # ---- identifiability: tyre force + wheel speed -------------------------------------------------

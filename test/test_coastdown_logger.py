@@ -149,11 +149,13 @@ def test_kmh_and_degc_through_the_mapping_equal_si(tmp_path, si_log):
     kmh = write_log(tmp_path / 'kmh.csv', truth, units='kmh')
     a = fit(tmp_path, [si_log], name='si.json')
     b = fit(tmp_path, [kmh], '--columns', KMH_MAP, name='kmh.json')
-    # Equal to the rounding of x 3.6 and / 3.6 in the file (an ulp per sample, ~1e-9 after
-    # the fit), far inside the intervals (~1e-2).
+    # Equal to the rounding of x 3.6 and / 3.6 in the file (an ulp per sample, ~1e-14 after
+    # the fit, which ends at the least-squares stationary point, not where an optimiser's
+    # cost tolerance stopped: 1.3e-6 in f1 on scipy 1.11 before), far inside the intervals
+    # (~1e-2).
     for key in ('f0', 'f1', 'c'):
-        assert b[key] == pytest.approx(a[key], rel=1e-7)
-        assert b['corrected'][key] == pytest.approx(a['corrected'][key], rel=1e-7)
+        assert b[key] == pytest.approx(a[key], rel=1e-10)
+        assert b['corrected'][key] == pytest.approx(a['corrected'][key], rel=1e-10)
     setup = tmp_path / 'test.yaml'
     setup.write_text(yaml.safe_dump({'mass_kg': 1400.0, 'columns': dict(
         part.split('=') for part in KMH_MAP.split(','))}))

@@ -106,6 +106,44 @@ def riccati_speed(t_s: np.ndarray, v0_m_per_s: float, a: float, b: float, d: flo
     return np.maximum(v, 0.0)
 
 
+def riccati_jacobian(t_s: np.ndarray, v0_m_per_s: float, a: float, b: float, d: float):
+    """Partial derivatives of :func:`riccati_speed` by ``(a, b, d, v0)``: an ``(n, 4)`` array.
+
+    Exact on the closed form (``d > 0``, ``4 a d > b^2``): with ``u0 = 2 d v0 + b``,
+    ``q = sqrt(4 a d - b^2)``, ``phi = atan(u0 / q) - q t / 2`` and
+    ``v = (q tan(phi) - b) / (2 d)``, by the chain rule through ``q``, ``u0`` and ``phi``; zero
+    once the car has stopped (``v`` is 0 there whatever the parameters). Elsewhere (the
+    numerically integrated case) forward differences of :func:`riccati_speed`.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    p = np.array([a, b, d, v0_m_per_s], dtype=np.float64)
+    disc = 4.0 * a * d - b * b
+    if not (d > 0 and disc > 0):
+        base = riccati_speed(t, v0_m_per_s, a, b, d)
+        out = np.empty((len(t), 4))
+        for k in range(4):
+            h = np.sqrt(np.finfo(float).eps) * max(abs(p[k]), 1e-8)
+            pk = p.copy()
+            pk[k] += h
+            out[:, k] = (riccati_speed(t, pk[3], pk[0], pk[1], pk[2]) - base) / h
+        return out
+    q = np.sqrt(disc)
+    u0 = 2.0 * d * v0_m_per_s + b
+    dq = np.array([2.0 * d, -b, 2.0 * a, 0.0]) / q
+    du0 = np.array([0.0, 1.0, 2.0 * v0_m_per_s, 2.0 * d])
+    dtheta0 = (q * du0 - u0 * dq) / (q * q + u0 * u0)
+    phi = np.arctan(u0 / q) - 0.5 * q * t
+    tan_phi = np.tan(phi)
+    v = (q * tan_phi - b) / (2.0 * d)
+    dphi = dtheta0[None, :] - 0.5 * t[:, None] * dq[None, :]
+    dnum = (dq[None, :] * tan_phi[:, None] + (q * (1.0 + tan_phi * tan_phi))[:, None] * dphi
+            - np.array([0.0, 1.0, 0.0, 0.0])[None, :])
+    out = dnum / (2.0 * d)
+    out[:, 2] -= v / d
+    out[phi <= np.arctan(b / q)] = 0.0
+    return out
+
+
 def fit_integrated(run: CoastRun) -> RunFit:
     """Deceleration regression on integrated data (3.168-3.170, integrated form).
 
@@ -135,6 +173,45 @@ def fit_integrated(run: CoastRun) -> RunFit:
                   cov[1:, 1:], float(coef[0]), float(np.sqrt(np.mean(resid ** 2))))
 
 
+POLISH_ITERATIONS = 8
+POLISH_STEP_REL = 1e-13
+POLISH_COST_SLACK = 1e-10    # far above the cost's rounding (~1e-14), far below a real rise
+
+
+def polish_gauss_newton(resid, jac, x0: np.ndarray):
+    """Gauss-Newton steps from an optimiser's answer to the least-squares stationary point.
+
+    The optimiser stops on its own tolerances (a relative cost change below ``ftol``): for a
+    parameter the trace pins down loosely (f1, ~10 % per run) the cost is flat to ~1e-14
+    relative, the level of its own rounding, over ~1e-6 of f1, so the optimiser ends wherever
+    its path happened to (scipy 1.11's MINPACK and scipy 1.17's differed by 1.3e-6 in f1 on
+    the same data). The stationary point ``J^T r = 0`` is sharp where the cost is not: each
+    step here solves the linearised problem exactly (``lstsq(J, -r)``, exact Jacobian),
+    which converges fast near the minimum. A step that raises the cost by more than its
+    rounding (``POLISH_COST_SLACK``) is refused (the optimiser's answer was not near a
+    minimum); the steps stop when they are below ``POLISH_STEP_REL`` of the parameters.
+    Returns ``(x, r(x), J(x))``.
+    """
+    x = np.asarray(x0, dtype=np.float64).copy()
+    r = resid(x)
+    cost = float(r @ r)
+    for _ in range(POLISH_ITERATIONS):
+        jx = jac(x)
+        col = np.sqrt(np.sum(jx * jx, axis=0))
+        col[col == 0] = 1.0
+        step, *_ = np.linalg.lstsq(jx / col, -r, rcond=None)
+        step = step / col
+        x_new = x + step
+        r_new = resid(x_new)
+        cost_new = float(r_new @ r_new)
+        if not cost_new <= cost * (1.0 + POLISH_COST_SLACK):
+            break
+        x, r, cost = x_new, r_new, cost_new
+        if np.all(np.abs(step) <= POLISH_STEP_REL * np.abs(x)):
+            break
+    return x, r, jac(x)
+
+
 def fit_trace(run: CoastRun, *, with_f1: bool = True) -> RunFit:
     """Non-linear least squares of the whole speed trace (3.158-3.167).
 
@@ -154,23 +231,32 @@ def fit_trace(run: CoastRun, *, with_f1: bool = True) -> RunFit:
         a0, b0, d0 = max(coef[1], 1e-4), 0.0, max(coef[2], 1e-6)
     if with_f1:
         p0 = np.array([a0, b0, d0, v[0]])
+        cols = [0, 1, 2, 3]
 
-        def resid(p):
-            return riccati_speed(t, p[3], p[0], p[1], p[2]) - v
+        def model(p):
+            return p[3], p[0], p[1], p[2]
     else:
         p0 = np.array([a0, d0, v[0]])
+        cols = [0, 2, 3]
 
-        def resid(p):
-            return riccati_speed(t, p[2], p[0], 0.0, p[1]) - v
-    sol = least_squares(resid, p0, x_scale=np.abs(p0) + 1e-9, method='lm', xtol=1e-12,
-                        ftol=1e-12)
-    r = sol.fun
-    cov_p = hac_covariance(sol.jac, r)
+        def model(p):
+            return p[2], p[0], 0.0, p[1]
+
+    def resid(p):
+        return riccati_speed(t, *model(p)) - v
+
+    def jac(p):
+        return riccati_jacobian(t, *model(p))[:, cols]
+
+    sol = least_squares(resid, p0, jac=jac, x_scale=np.abs(p0) + 1e-9, method='lm',
+                        xtol=1e-12, ftol=1e-12)
+    x, r, jx = polish_gauss_newton(resid, jac, sol.x)
+    cov_p = hac_covariance(jx, r)
     if with_f1:
-        a, b, d, v0 = sol.x
+        a, b, d, v0 = x
         cov = cov_p[:3, :3]
     else:
-        a, d, v0 = sol.x
+        a, d, v0 = x
         b = 0.0
         cov = np.zeros((3, 3))
         cov[np.ix_([0, 2], [0, 2])] = cov_p[:2, :2]
