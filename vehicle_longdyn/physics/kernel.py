@@ -113,7 +113,8 @@ def _drive(p, tab, s, throttle, brake, share_brake_nm, dt):
     we = n * wc
     te = AC.lag_source(p, tab, s, source_torque(p, tab, throttle, brake, we, n, share_brake_nm),
                        we, dt)
-    te = BT.limit_torque(p, tab, s, te, we, full_load_torque(p, tab, we))   # battery limits
+    if p[BT.ACTIVE] > 0.5:       # battery limits (the full-load torque only where they apply)
+        te = BT.limit_torque(p, tab, s, te, we, full_load_torque(p, tab, we))
     return DL.wheel_torque(p, tab, gear, n, te, wc), jpt + p[SC.INERTIA] * n * n, te, n
 
 
