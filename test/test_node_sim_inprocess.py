@@ -15,6 +15,7 @@ import pytest
 from rcl_interfaces.msg import ParameterType as PT
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Int8
 from std_srvs.srv import Trigger
 
@@ -24,6 +25,7 @@ from vehicle_longdyn.nodes.parameters import (check_params_files, parameter_tabl
                                               params_files_in, runtime_parameter_names)
 from vehicle_longdyn.nodes.settings import SIM_PARAMETERS
 from vehicle_longdyn.nodes.sim import SimNode
+from vehicle_longdyn.nodes.tick_clock import Due
 
 PERIOD_NS = 10_000_000       # 100 Hz outputs
 
@@ -241,3 +243,24 @@ def test_launch_file_byte_compiles_and_is_installed(tmp_path):
 def test_parameter_reference_is_generated_from_the_specs():
     text = open(os.path.join(REPO, 'docs/interfaces.md')).read()
     assert parameter_table_markdown(SIM_PARAMETERS) in text
+
+
+def test_an_output_is_published_from_the_tick_after_its_subscriber_matched(ros):
+    """Outputs go only to subscribers (nodes/raw_output.py); one that subscribes late gets
+    every tick from the first one after its match, with that tick's stamp."""
+    sim = make_sim(ros, publish_clock=True, lockstep=True)
+    joints = sim._pub_joints
+    ros.spin_for(0.3)
+    assert not joints.listened
+    sim._run(Due(3))                      # ticks 1-3: nobody listens to joint_states
+    got = ros.record(JointState, '/joint_states', 100)
+    assert ros.spin_until(lambda: joints.listened, 30.0)
+    sim._run(Due(2))                      # ticks 4 and 5
+    assert ros.spin_until(lambda: len(got.messages) >= 2, 30.0)
+    ros.spin_for(0.2)
+    assert [stamp_ns(m) for m in got.messages] == [4 * PERIOD_NS, 5 * PERIOD_NS]
+    ros.node.destroy_subscription(next(s for s in ros.node.subscriptions
+                                       if s.topic_name == '/joint_states'))
+    assert ros.spin_until(lambda: not joints.listened, 30.0)
+    sim._run(Due(1))
+    assert sim._ticks == 6 and len(got.messages) == 2

@@ -43,23 +43,23 @@ class PolledInputs:
     def __init__(self, node, inputs: Sequence[Tuple[type, str, Callable]], qos):
         self._group = TakenByOwner()
         self._limit = max(1, int(qos.depth))
-        self._subs: List[Tuple[object, Callable]] = [
-            (node.create_subscription(msg_type, topic, handler, qos,
-                                      callback_group=self._group), handler)
-            for msg_type, topic, handler in inputs]
-
-    @property
-    def subscriptions(self):
-        return [sub for sub, _ in self._subs]
+        self.subscriptions = [node.create_subscription(msg_type, topic, handler, qos,
+                                                       callback_group=self._group)
+                              for msg_type, topic, handler in inputs]
+        # rcl's take without rclpy's per-call wrapping (a take runs at every tick): the
+        # node's executor thread is the only one that takes, and the subscriptions are
+        # destroyed with the node
+        self._takes: List[Tuple[Callable, type, bool, Callable]] = [
+            (sub.handle.take_message, sub.msg_type, sub.raw, handler)
+            for sub, (_, _, handler) in zip(self.subscriptions, inputs)]
 
     def take(self) -> int:
         """Handle the messages waiting on every input (at most the depth each); return how many."""
         taken = 0
-        for sub, handler in self._subs:
+        for take_message, msg_type, raw, handler in self._takes:
             for _ in range(self._limit):
                 try:
-                    with sub.handle:
-                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    got = take_message(msg_type, raw)
                 except InvalidHandle:       # the node is being destroyed
                     return taken
                 if got is None:

@@ -11,19 +11,21 @@ C struct before it serialises it (15 us for a Float64, 70 us for an Odometry on 
   and publishes the bytes raw (rcl's serialized publish, what ``ros2 bag play`` does): about
   4 us. The strings, names and constant fields stay as they were in the template, so a field
   that decides the layout (a string, a sequence length) can never be patched.
-* :class:`RawOutput`: a publisher with its :class:`RawMessage`. ``on_demand`` ones publish
-  only while the topic has a subscriber (a volatile message nobody has matched goes nowhere);
-  the count comes from the publisher's matched event (no per-tick middleware query) and is
-  read again by :meth:`RawOutput.refresh` (the sim calls it once per second) in case the
-  middleware misses an event. The publishers have no default incompatible-QoS/type event
-  handlers (each is an entity the executor waits on in every round, ~50 for the sim): a
-  subscriber with an incompatible QoS or type is warned by its own node.
+* :class:`RawOutput`: a publisher with its :class:`RawMessage`. It publishes only while the
+  topic has a subscriber (a volatile message nobody has matched goes nowhere, and a publish
+  that goes nowhere still cost ~1-2 us of rcl and middleware per message: 12 of them per tick
+  at ``real_time_factor: 0``); the count comes from the publisher's matched event (no per-tick
+  middleware query) and is read again by :meth:`RawOutput.refresh` (the sim calls it once per
+  second) in case the middleware misses an event. The publishers have no default
+  incompatible-QoS/type event handlers (each is an entity the executor waits on in every
+  round): a subscriber with an incompatible QoS or type is warned by its own node.
 """
 
 from __future__ import annotations
 
 import re
 import struct
+import sys
 from typing import List, Sequence, Tuple
 
 from rclpy.event_handler import PublisherEventCallbacks
@@ -130,6 +132,7 @@ class RawMessage:
             except ValueError as exc:
                 raise ValueError(f'{exc} ({path})') from None
         base = serialize_message(template)
+        self._native = order == ('<' if sys.byteorder == 'little' else '>')
         self._buffer = bytearray(base)
 
     def set(self, *values) -> None:
@@ -143,41 +146,55 @@ class RawMessage:
         """The serialized message as it stands."""
         return bytes(self._buffer)
 
+    def layout(self) -> List[Tuple[int, str, bool]]:
+        """Per field: (byte offset, struct code, True when in the machine's byte order)."""
+        return [(offset, packer.format[-1], self._native) for packer, offset in self._packers]
+
+    def relocate(self, view: memoryview) -> None:
+        """Keep the message in ``view`` (writable, its size) from now on, a copy of it."""
+        if len(view) != len(self._buffer) or view.readonly:
+            raise ValueError(f'a writable view of {len(self._buffer)} bytes is needed')
+        view[:] = self._buffer
+        self._buffer = view
+
 
 class RawOutput:
-    """A publisher of ``msg_type`` on ``topic`` with a :class:`RawMessage` of ``fields``.
-
-    ``on_demand``: publish only while a subscriber is matched (see the module docstring);
-    otherwise every :meth:`publish` publishes.
-    """
+    """A publisher of ``msg_type`` on ``topic`` with a :class:`RawMessage` of ``fields``,
+    publishing while a subscriber is matched (see the module docstring)."""
 
     def __init__(self, node, msg_type, topic: str, qos, template=None,
-                 fields: Sequence[str] = ('data',), on_demand: bool = False):
+                 fields: Sequence[str] = ('data',)):
         self._matched = 1
-        events = PublisherEventCallbacks(matched=self._on_matched if on_demand else None,
-                                         use_default_callbacks=False)
+        events = PublisherEventCallbacks(matched=self._on_matched, use_default_callbacks=False)
         self.publisher = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
+        # rcl's serialized publish without rclpy's type dispatch (the node's executor thread
+        # is the only one that publishes, and the publisher is destroyed with the node)
+        self._publish_raw = self.publisher.handle.publish_raw
         self.message = RawMessage(msg_type() if template is None else template, fields)
-        self.on_demand = on_demand
         self.refresh()
 
     def _on_matched(self, status) -> None:
         self._matched = int(status.current_count)
 
     def refresh(self) -> None:
-        """On demand: read the subscriber count from the middleware (once a second is plenty)."""
-        if self.on_demand:
-            self._matched = self.publisher.get_subscription_count()
+        """Read the subscriber count from the middleware (once a second is plenty)."""
+        self._matched = self.publisher.get_subscription_count()
 
     @property
     def listened(self) -> bool:
         return self._matched > 0
 
     def publish(self, *values) -> None:
-        """Patch the fields with ``values`` and publish (on demand: if anyone listens)."""
+        """Patch the fields with ``values`` and publish (if anyone listens)."""
         if self._matched > 0:
             self.message.set(*values)
-            self.publisher.publish(self.message.data)
+            self._publish_raw(self.message.data)
+
+    def send(self) -> None:
+        """Publish the message as it stands (its fields patched elsewhere), if anyone
+        listens."""
+        if self._matched > 0:
+            self._publish_raw(self.message.data)
 
 
 __all__ = ['RawMessage', 'RawOutput']

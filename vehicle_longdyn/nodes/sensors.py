@@ -8,9 +8,11 @@ its variance), the stamped ``velocity`` (TwistStamped), ``accel`` (AccelStamped)
 ``~/ground_truth/<output>``. A stamp is the time the value was true; an output with latency
 is published that many ticks later (nothing until then).
 
-Every message is kept preserialized and published raw (nodes/raw_output.py). The stamped
-and ground-truth topics are published only while they have a subscriber (nobody sees the
-difference, since a message without a subscriber goes nowhere).
+Every message is kept preserialized and published raw (nodes/raw_output.py); the values
+of a tick are copied into them by the node's compiled tick (nodes/compiled_tick.py), except
+the measurements of a sensor model that is on (patched here). Like every output of the sim,
+they are published only while they have a subscriber (nobody sees the difference, since a
+message without a subscriber goes nowhere).
 """
 
 from __future__ import annotations
@@ -40,8 +42,7 @@ class SensedOutputs:
             node.get_logger().info(f'{name} = {asked:g} s is applied as {applied:g} s (whole '
                                    f'ticks of 1 / rate_hz)')
         self._plain = {name: RawOutput(node, Float64, name, OUTPUT_QOS) for name in PLAIN}
-        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS,
-                                       on_demand=True)
+        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS)
                        for name in SENSED_OUTPUTS}
         odom = Odometry()
         odom.header.frame_id = ODOM_FRAME
@@ -52,30 +53,43 @@ class SensedOutputs:
                                STAMP + ('pose.pose.position.x', 'twist.twist.linear.x'))
         self._velocity, self._accel, self._wrench = (
             RawOutput(node, msg_type, topic, OUTPUT_QOS, _in_base_frame(msg_type()),
-                      STAMP + (field,), on_demand=True)
+                      STAMP + (field,))
             for msg_type, topic, field in ((TwistStamped, 'velocity', 'twist.linear.x'),
                                            (AccelStamped, 'accel', 'accel.linear.x'),
                                            (WrenchStamped, 'wrench', 'wrench.force.x')))
-
-    @property
-    def outputs(self):
-        """Every output of this sensor model (:class:`RawOutput`)."""
-        return (list(self._plain.values()) + list(self._truth.values())
-                + [self._odom, self._velocity, self._accel, self._wrench])
 
     def reset(self) -> None:
         """Back to the start (the same noise again; queued samples dropped)."""
         self.model.reset()
 
-    def publish(self, tick_ns: int, state) -> None:
-        """Sample the true values of this tick (a ``SimState``); publish what is due."""
-        true = {'speed': state.speed_m_per_s, 'wheel_speed': state.wheel_speed_rad_per_s,
-                'acceleration': state.acceleration_m_per_s2,
-                'tractive_force': state.tractive_force_n,
-                'engine_speed': state.engine_speed_rad_per_s, 'slip': state.slip}
-        for name, out in self._truth.items():
-            out.publish(true[name])        # on demand: only while someone listens
-        due = self.model.sample(tick_ns, true, {'speed': float(state.distance_m)})
+    def bindings(self):
+        """``(output, value names)`` of every output for the node's
+        :class:`~vehicle_longdyn.nodes.compiled_tick.OutputFrame`, in publication order: the
+        true values always; the sensed ones too when every sensor is ideal (the measurement is
+        then the true value of the tick), else None (:meth:`publish` patches them)."""
+        ideal = self.model.ideal
+        plain = [(out, (name if ideal else None,)) for name, out in self._plain.items()]
+        stamp = ('sec', 'nanosec') if ideal else (None, None)
+        sensed = [(self._odom, stamp + (('distance', 'speed') if ideal else (None, None))),
+                  (self._velocity, stamp + ('speed' if ideal else None,)),
+                  (self._accel, stamp + ('acceleration' if ideal else None,)),
+                  (self._wrench, stamp + ('tractive_force' if ideal else None,))]
+        return [(out, (name,)) for name, out in self._truth.items()] + plain + sensed
+
+    def publish(self, tick_ns: int, values, index) -> None:
+        """Publish the tick whose true values are ``values`` (positions ``index`` by name),
+        already in the messages where :meth:`bindings` bound them; the sensor model samples
+        them (every tick, listened or not, so the noise never depends on who listens)."""
+        for out in self._truth.values():
+            out.send()
+        if self.model.ideal:
+            for out in self._plain.values():
+                out.send()
+            for out in (self._odom, self._velocity, self._accel, self._wrench):
+                out.send()
+            return
+        true = {name: float(values[index[name]]) for name in SENSED_OUTPUTS}
+        due = self.model.sample(tick_ns, true, {'speed': float(values[index['distance']])})
         for name, out in self._plain.items():
             sample = due.get(name)
             if sample is not None:

@@ -46,6 +46,7 @@ from std_srvs.srv import Trigger
 from vehicle_longdyn.interfaces import (CLOCK_TOPIC, JOINT_NAMES, NS_PER_S, RESET_SERVICE,
                                         STEP_SERVICE, STEP_TOPIC)
 from vehicle_longdyn.io.config import ConfigError
+from vehicle_longdyn.nodes import compiled_tick as CT
 from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, OUTPUT_QOS, run_node, Throttle
 from vehicle_longdyn.nodes.diagnostics import DiagnosticsPublisher, ERROR, HealthCounters, OK, WARN
 from vehicle_longdyn.nodes.help import NodeHelp
@@ -141,9 +142,25 @@ class SimNode(Node):
         self._pub_clock = (RawOutput(self, ClockMsg, CLOCK_TOPIC, CLOCK_QOS,
                                      fields=('clock.sec', 'clock.nanosec'))
                            if node_cfg.publish_clock else None)
+        # Every message in one buffer, filled by the compiled tick (nodes/compiled_tick.py), in
+        # publication order: /clock first, then the outputs of its tick.
+        bindings = ([(self._pub_clock, ('sec', 'nanosec'))] if self._pub_clock else []) \
+            + self._outputs.bindings() \
+            + [(out, (name,)) for out, name in zip(self._pub_energy, CT.FLOAT_VALUES[12:])] \
+            + [(self._pub_gear, ('gear',)),
+               (self._pub_joints, ('sec', 'nanosec', 'front_wheel_angle', 'rear_wheel_angle',
+                                   'engine_angle', 'front_wheel_speed', 'rear_wheel_speed',
+                                   'engine_speed'))]
+        self._frame = CT.OutputFrame(bindings)
+        self._value_index = self._frame.index()
+        self._direct = self._pub_energy + [self._pub_gear, self._pub_joints]
+        self._all_outputs = [out for out, _ in bindings]
+        self._context_ok = self.context.handle.ok      # rclpy's ok() takes a lock per call
         self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, self._health_report)
 
+        for output in self._all_outputs:   # subscribers matched while the kernel warmed up
+            output.refresh()
         self._wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = None
         if node_cfg.lockstep:
@@ -175,7 +192,9 @@ class SimNode(Node):
         """
         start = time.perf_counter()
         warm = Simulator(self._config, physics_rate_hz=physics_rate_hz)
-        warm.advance(self._steps_per_tick, 0.5, 0.0, min(1, self._config.n_gears), 0.0)
+        frame = CT.OutputFrame([])
+        frame.inputs[:] = (0.5, 0.0, min(1, self._config.n_gears), 0.0, self._steps_per_tick)
+        frame.tick(*warm.kernel_arrays, warm.dt)
         _ = warm.state
         warm.energy()
         elapsed = time.perf_counter() - start
@@ -318,42 +337,40 @@ class SimNode(Node):
                 self._health.count('input_timeouts')
                 self._health.warn('input_timeout', f'no throttle input for {timeout_s:g} s')
                 self._throttle = 0.0
-        self._sim.advance(self._steps_per_tick, self._throttle, self._brake, self._gear,
-                          self._road_grade)
-        self._publish()
+        self._publish(self._steps_per_tick)
 
-    def _publish(self) -> None:
-        if not self.context.ok():
+    def _publish(self, n_steps: int = 0) -> None:
+        """Advance ``n_steps`` physics steps with the held inputs (checked when they arrived)
+        and publish the tick (stamped ``_tick_ns``): one compiled call fills every message."""
+        frame = self._frame
+        inputs = frame.inputs
+        inputs[CT.THROTTLE] = self._throttle
+        inputs[CT.BRAKE] = self._brake
+        inputs[CT.GEAR] = self._gear
+        inputs[CT.GRADE] = self._road_grade
+        inputs[CT.STEPS] = n_steps
+        sec, nsec = divmod(self._tick_ns, NS_PER_S)
+        frame.set_stamp(sec, nsec)
+        p, tab, s = self._sim.kernel_arrays
+        finite = frame.tick(p, tab, s, self._sim.dt)
+        if not self._context_ok():
             return   # a signal is shutting the node down
-        st = self._sim.state
-        values = (st.speed_m_per_s, st.wheel_speed_rad_per_s, st.tractive_force_n, st.slip,
-                  st.engine_speed_rad_per_s,
-                  st.distance_m, st.front_wheel_speed_rad_per_s, st.rear_wheel_speed_rad_per_s,
-                  st.front_wheel_angle_rad, st.rear_wheel_angle_rad, st.engine_angle_rad,
-                  st.fuel_rate_g_per_s, st.battery_power_w, st.battery_soc)
-        if not all(math.isfinite(float(v)) for v in values):
+        if not finite:
             self._warn_throttled('nan', 'the physics produced a non-finite value: outputs of '
                                  'this tick not published (call ~/reset)')
             return
-        sec, nsec = divmod(self._tick_ns, NS_PER_S)
         if self._pub_clock is not None:
-            self._pub_clock.publish(sec, nsec)
-        self._outputs.publish(self._tick_ns, st)
-        fuel_rate, battery_power, battery_soc = self._pub_energy
-        fuel_rate.publish(st.fuel_rate_g_per_s)
-        battery_power.publish(st.battery_power_w)
-        battery_soc.publish(st.battery_soc)
-        self._pub_gear.publish(int(st.gear))
-        self._pub_joints.publish(sec, nsec, st.front_wheel_angle_rad, st.rear_wheel_angle_rad,
-                                 st.engine_angle_rad, st.front_wheel_speed_rad_per_s,
-                                 st.rear_wheel_speed_rad_per_s, st.engine_speed_rad_per_s)
+            self._pub_clock.send()
+        self._outputs.publish(self._tick_ns, frame.values, self._value_index)
+        for output in self._direct:
+            output.send()
 
     # ------------------------------------------------------------------ diagnostics
     def _health_report(self, elapsed_s: float):
         """The sim's DiagnosticStatus: (level, message, values); docs/interfaces.md."""
         self._inputs.take()       # inputs_received counts what has arrived, ticks or not
-        for output in self._outputs.outputs:
-            output.refresh()      # on-demand subscriber counts, in case an event was lost
+        for output in self._all_outputs:
+            output.refresh()      # subscriber counts, in case a matched event was lost
         st = self._settings
         ticks, sim_s = self._ticks, self._sim.time_s
         rate = (ticks - self._report_ticks) / elapsed_s

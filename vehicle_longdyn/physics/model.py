@@ -170,6 +170,14 @@ class Simulator:
                   float(road_grade), self.dt, int(n_steps))
 
     @property
+    def kernel_arrays(self):
+        """``(p, tab, s)``: the packed parameters, tables and the state the kernel advances in
+        place, for a compiled caller that steps and records in one call (the sim node's tick,
+        nodes/compiled_tick.py; its inputs are checked by the caller). A new tuple after
+        :meth:`reset` and :meth:`update_runtime`."""
+        return self._p, self._tab, self._s
+
+    @property
     def time_s(self) -> float:
         """Simulated time since reset, s."""
         return self._s[ST.NSTEP] * self.dt
