@@ -1,9 +1,38 @@
 import os
 from glob import glob
+import subprocess
+import sys
 
 from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
 
 PACKAGE = 'vehicle_longdyn'
+AOT_TIMEOUT_S = 3600
+
+
+class BuildPyWithKernel(build_py):
+    """build_py, then the kernel's ahead-of-time compiled entries into the built package
+    (vehicle_longdyn/physics/aot_build.py; skipped when up to date or VEHICLE_LONGDYN_AOT=0).
+
+    A failure (no C compiler, no numba) is one line and not an error: without the module the
+    package compiles with numba's JIT on first use, as it always did.
+    """
+
+    def run(self):
+        super().run()
+        if os.environ.get('VEHICLE_LONGDYN_AOT', '1') == '0':
+            print('aot_build: skipped (VEHICLE_LONGDYN_AOT=0)')
+            return
+        build_lib = os.path.abspath(self.build_lib)
+        path = [build_lib] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(path), VEHICLE_LONGDYN_AOT='0')
+        command = [sys.executable, '-m', f'{PACKAGE}.physics.aot_build',
+                   os.path.join(build_lib, PACKAGE, 'physics')]
+        try:
+            subprocess.run(command, env=env, timeout=AOT_TIMEOUT_S, check=False)
+        except (OSError, subprocess.SubprocessError) as exc:
+            print(f'aot_build: not built ({type(exc).__name__}: {exc}); the kernel will be '
+                  'compiled by numba on first use')
 
 
 def share(subdir, pattern):
@@ -12,6 +41,7 @@ def share(subdir, pattern):
 
 setup(
     name=PACKAGE,
+    cmdclass={'build_py': BuildPyWithKernel},
     version='0.1.0',
     packages=find_packages(exclude=['test', 'benchmarks']),
     package_data={PACKAGE: ['data/cycles/*.csv', 'data/cycles/*.md', 'data/pedal_cycles/*/*',

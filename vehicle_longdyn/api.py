@@ -283,6 +283,9 @@ def _run_batch(fn, jobs: list, workers: Optional[int]) -> list:
         results = [one(i, job) for i, job in enumerate(jobs)]
     else:
         from concurrent.futures import ThreadPoolExecutor
+
+        from vehicle_longdyn.physics.layout import materialize
+        materialize()     # numba's code releases the GIL; the precompiled entries do not
         with ThreadPoolExecutor(max_workers=n_threads,
                                 thread_name_prefix='vehicle_longdyn') as pool:
             results = list(pool.map(one, range(len(jobs)), jobs))

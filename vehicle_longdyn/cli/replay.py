@@ -103,9 +103,13 @@ def plot_run(path: str, cycle, result, title: str) -> None:
 
 
 def _kernel_note() -> str:
-    """What the warm-up run did: load the numba kernel, or run the pure-Python one."""
-    from vehicle_longdyn.physics.kernel import JIT_ENABLED
-    if JIT_ENABLED:
+    """What the warm-up run did: load the kernel compiled ahead of time or by numba, or run
+    the pure-Python one."""
+    from vehicle_longdyn.physics.layout import compiled_by
+    how = compiled_by()
+    if how == 'ahead-of-time':
+        return 'loading the ahead-of-time compiled kernel'
+    if how == 'numba':
         return 'loading the compiled kernel'
     return ('warming up the pure-Python kernel: numba is off (VEHICLE_LONGDYN_JIT=0 or not '
             'installed), the same physics about 50-100x slower')

@@ -15,14 +15,30 @@ function, while a compiled step embeds the code of every component it calls:
 changes, so an edited component can never run stale; a module outside the physics package
 whose compiled functions call the kernel (the driver loop) calls :func:`guard_cache` again
 after its definitions.
+
+Where the ahead-of-time compiled entries are installed (:mod:`.precompiled`, built by
+:mod:`.aot_build` at ``colcon build``), numba is not imported when the package is: each
+compiled function is a :class:`Deferred` until the first call that the entries do not cover,
+which compiles them all with numba (:func:`materialize`), as without the entries. A run that
+stays on the entries (``replay``, ``simulate`` at a fixed rate) never imports numba.
 """
 
+import functools
 import hashlib
+import importlib.util
 import os
 import pathlib
+import sys
+import threading
+
+from vehicle_longdyn.physics import precompiled
 
 _JIT = os.environ.get('VEHICLE_LONGDYN_JIT', '1') != '0'
-if _JIT:
+# with the ahead-of-time compiled entries installed, numba is imported on the first call that
+# needs it (a function they do not cover), not here: a replay never imports it
+_DEFERRED = (_JIT and importlib.util.find_spec('numba') is not None
+             and precompiled.available())
+if _JIT and not _DEFERRED:
     try:
         import numba
     except ImportError:  # pure-Python path: identical numbers, slower
@@ -30,6 +46,9 @@ if _JIT:
 
 JIT_ENABLED = _JIT
 _COMPILED = []
+_PENDING = []            # Deferred functions, compiled by materialize()
+_LOCK = threading.RLock()
+_STATE = {'materialized': not _DEFERRED, 'guard': False, 'aot': None}
 
 
 def jit(fn):
@@ -50,12 +69,99 @@ def jit_alloc(fn):
     return _compile(fn, nrt=True)
 
 
+def _njit(fn, nrt):
+    compiled = numba.njit(cache=True, nogil=True, error_model='numpy', _nrt=nrt)(fn)
+    _COMPILED.append(compiled)
+    return compiled
+
+
 def _compile(fn, nrt):
-    if _JIT:
-        compiled = numba.njit(cache=True, nogil=True, error_model='numpy', _nrt=nrt)(fn)
-        _COMPILED.append(compiled)
-        return compiled
-    return fn
+    if not _JIT:
+        return fn
+    with _LOCK:
+        if _STATE['materialized']:
+            return _njit(fn, nrt)
+        deferred = Deferred(fn, nrt)
+        _PENDING.append(deferred)
+        return deferred
+
+
+class Deferred:
+    """A compiled function of a process that has the ahead-of-time compiled entries
+    (:mod:`~vehicle_longdyn.physics.precompiled`): an entry they cover runs there, with
+    arguments of exactly its signature; anything else first compiles every function with
+    numba (:func:`materialize`), which then replaces this object in the package's modules."""
+
+    def __init__(self, fn, nrt):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self.nrt = nrt
+        self.dispatcher = None
+        self.entry = precompiled.entry_of(fn.__module__, fn.__name__)
+
+    def __call__(self, *args, **kwargs):
+        if self.entry is not None and not kwargs and not _STATE['materialized']:
+            function = precompiled_function(self.entry)
+            if function is not None and precompiled.arguments_match(self.entry, args):
+                return function(*args)
+        materialize()
+        return self.dispatcher(*args, **kwargs)
+
+    def __getattr__(self, name):       # numba's attributes (signatures, stats, ...)
+        if name.startswith('__') or name in ('py_func', 'nrt', 'dispatcher', 'entry'):
+            raise AttributeError(name)
+        materialize()
+        return getattr(self.dispatcher, name)
+
+
+def precompiled_function(entry):
+    """The ahead-of-time compiled function of ``entry``, or None when the installed module is
+    missing, unloadable or was built from other sources (checked once per process)."""
+    module = _STATE['aot']
+    if module is None:
+        module = precompiled.load(source_digest()) or False
+        _STATE['aot'] = module
+    return getattr(module, entry.name) if module else None
+
+
+def compiled_by() -> str:
+    """What runs the kernel in this process so far: ``'ahead-of-time'`` (the precompiled
+    entries, numba not imported), ``'numba'`` or ``'python'`` (the JIT off)."""
+    if not _JIT:
+        return 'python'
+    return 'numba' if _STATE['materialized'] or not _STATE['aot'] else 'ahead-of-time'
+
+
+def materialize() -> None:
+    """Compile every function with numba from now on (imports numba; a no-op once done).
+
+    The batch API calls it before it starts threads: numba's code releases the GIL, the
+    ahead-of-time compiled entries do not.
+    """
+    global numba
+    if _STATE['materialized']:
+        return
+    with _LOCK:
+        if _STATE['materialized']:
+            return
+        import numba
+        from numba.extending import typeof_impl
+
+        @typeof_impl.register(Deferred)
+        def _typeof_deferred(value, context):   # a reference someone kept: its dispatcher
+            return numba.typeof(value.dispatcher, context.purpose)
+
+        for deferred in _PENDING:
+            deferred.dispatcher = _njit(deferred.py_func, deferred.nrt)
+        for name, module in list(sys.modules.items()):
+            if name.split('.', 1)[0] != 'vehicle_longdyn' or module is None:
+                continue
+            for attr, value in list(vars(module).items()):
+                if isinstance(value, Deferred):
+                    setattr(module, attr, value.dispatcher)
+        _STATE['materialized'] = True
+        if _STATE['guard']:
+            guard_cache()
 
 
 class Layout:
@@ -99,18 +205,27 @@ PARAMS = Layout('parameter')
 STATE = Layout('state')
 
 
+def source_digest() -> str:
+    """SHA-256 of the physics package's sources and the slot layout frozen into compiled code."""
+    root = pathlib.Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    digest.update(repr((PARAMS.names, STATE.names)).encode())   # the layout frozen in the code
+    for path in sorted(root.rglob('*.py')):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def guard_cache() -> None:
     """Drop numba's cached code of the physics package if its sources or layout changed."""
     if not _JIT:
         return
+    if not _STATE['materialized']:     # done when numba is imported (materialize)
+        _STATE['guard'] = True
+        return
     root = pathlib.Path(__file__).resolve().parent
     sources = sorted(root.rglob('*.py'))
-    digest = hashlib.sha256()
-    digest.update(repr((PARAMS.names, STATE.names)).encode())   # the layout frozen in the code
-    for path in sources:
-        digest.update(path.relative_to(root).as_posix().encode())
-        digest.update(path.read_bytes())
-    stamp = digest.hexdigest()
+    stamp = source_digest()
     stems = {path.stem for path in sources}
     # compiled code elsewhere (the driver loop) embeds the physics too: guard it as well
     stems.update(pathlib.Path(fn.py_func.__code__.co_filename).stem for fn in _COMPILED)
