@@ -3,9 +3,11 @@ sedan.yaml at 1 kHz physics, 100 Hz output. Prints the real-time factor (end to 
 the physics alone) and the bag write throughput (messages/s); the cost of crash-safe bags
 (0.5 s chunks synced to the disk against 1 MiB chunks flushed only: time and size); and the
 package's writer against one rosbags ``Writer.write`` per message. First the start-up (issue 13:
-``replay`` of a 2-row CSV in under 0.5 s wall): a fresh ``replay`` process against a bare
-``python`` and one that only imports numpy and numba, alternately (A B C A B C ..., median),
-wall and CPU time, and where the replay's own start-up goes (``python -X importtime``).
+``replay`` of a 2-row CSV in under 0.5 s wall): a fresh ``replay`` process of the installed
+package (its kernel compiled ahead of time, ``physics/precompiled.py``) and one with numba's
+JIT (``VEHICLE_LONGDYN_AOT=0``) against a bare ``python`` and ones that only import numpy, or
+numpy and numba, alternately (A B C D E ..., median), wall and CPU time, and where the replay's
+own start-up goes (``python -X importtime``).
 
 The pedal bag is the shipped WLTC class 3b bag in ``vehicle_longdyn/data/pedal_cycles/`` when
 present; otherwise one is generated here with the driver model (or, failing that, a seeded
@@ -119,12 +121,13 @@ def generated_pedal_bag(workdir, config):
     return pathlib.Path(path), how
 
 
-def _child_run(argv, env):
-    """Wall and CPU (user + system) seconds of one child process."""
+def _child_run(argv, env, cwd=None):
+    """Wall and CPU (user + system) seconds of one child process (in ``cwd``: ``python -m``
+    puts it first on the path)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          text=True)
+                          text=True, cwd=cwd)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -132,10 +135,11 @@ def _child_run(argv, env):
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def _import_costs(argv, env, names):
+def _import_costs(argv, env, names, cwd=None):
     """Cumulative import time (s) of each of ``names`` in one ``-X importtime`` run."""
     proc = subprocess.run([sys.executable, '-X', 'importtime'] + argv[1:], env=env,
-                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          cwd=cwd)
     costs = {}
     for line in proc.stderr.splitlines():
         parts = line.split('|')
@@ -144,43 +148,73 @@ def _import_costs(argv, env, names):
     return costs
 
 
-def startup(workdir, rounds):
-    """The start-up figure of issue 13: ``replay`` of a 2-row CSV, a fresh process each time."""
+def installed_package_dir():
+    """The folder holding the installed package (``colcon build``, sourced), or None."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+        prefix = get_package_prefix('vehicle_longdyn')
+    except Exception:  # noqa: BLE001 - not installed with ament
+        return None
+    version = f'python{sys.version_info.major}.{sys.version_info.minor}'
+    for sub in ('site-packages', 'dist-packages'):
+        path = pathlib.Path(prefix) / 'lib' / version / sub
+        if (path / 'vehicle_longdyn').is_dir():
+            return path
+    return None
+
+
+def startup(workdir, rounds, package_dir=None):
+    """The start-up figure of issue 13: ``replay`` of a 2-row CSV, a fresh process each time,
+    as installed (the kernel compiled ahead of time when its module is there) and with
+    ``VEHICLE_LONGDYN_AOT=0`` (numba's JIT, its cache warm)."""
     csv = os.path.join(workdir, 'two_rows.csv')
     with open(csv, 'w') as f:
         f.write('time_s,throttle,brake,gear,road_grade\n0.0,0.3,0.0,1,0.0\n1.0,0.3,0.0,1,0.0\n')
+    package_dir = pathlib.Path(package_dir or installed_package_dir() or ROOT)
+    aot = sorted((package_dir / 'vehicle_longdyn' / 'physics').glob('_aot_kernel*'))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+        [str(package_dir)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep)
+                              if p]))
+    env.pop('VEHICLE_LONGDYN_AOT', None)
+    replay = [sys.executable, '-m', 'vehicle_longdyn.cli.replay', '--params', 'sedan',
+              '--inputs', csv, '--output', os.path.join(workdir, 'two_rows_out.csv'),
+              '--overwrite']
     runs = {
-        'python -c pass': [sys.executable, '-c', 'pass'],
-        'import numpy, numba': [sys.executable, '-c', 'import numpy, numba'],
-        'replay, 2-row CSV': [sys.executable, '-m', 'vehicle_longdyn.cli.replay', '--params',
-                              'sedan', '--inputs', csv, '--output',
-                              os.path.join(workdir, 'two_rows_out.csv'), '--overwrite'],
+        'python -c pass': ([sys.executable, '-c', 'pass'], env),
+        'import numpy': ([sys.executable, '-c', 'import numpy'], env),
+        'import numpy, numba': ([sys.executable, '-c', 'import numpy, numba'], env),
+        'replay, 2-row CSV': (replay, env),
+        'replay, JIT (AOT=0)': (replay, dict(env, VEHICLE_LONGDYN_AOT='0')),
     }
-    _child_run(runs['replay, 2-row CSV'], env)       # the compiled kernel's cache is written
+    print(f'start-up: package {package_dir} (ahead-of-time module: '
+          f'{aot[0].name if aot else "none, the JIT runs"})')
+    for argv, run_env in (runs['replay, 2-row CSV'], runs['replay, JIT (AOT=0)']):
+        _child_run(argv, run_env, workdir)        # numba's cache is written if it was not
     walls = {label: [] for label in runs}
     cpus = {label: [] for label in runs}
     for _ in range(rounds):
-        for label, argv in runs.items():
-            wall, cpu = _child_run(argv, env)
+        for label, (argv, run_env) in runs.items():
+            wall, cpu = _child_run(argv, run_env, workdir)
             walls[label].append(wall)
             cpus[label].append(cpu)
-    print(f'start-up: a fresh process each, A B C A B C ..., median of {rounds} (load average '
-          f'{", ".join(f"{x:.1f}" for x in os.getloadavg())})')
+    print(f'start-up: a fresh process each, A B C D E A B C D E ..., median of {rounds} (load '
+          f'average {", ".join(f"{x:.1f}" for x in os.getloadavg())})')
     for label in runs:
         print(f'  {label:<22} wall {statistics.median(walls[label]):6.3f} s   CPU '
               f'{statistics.median(cpus[label]):6.3f} s   (walls '
               f'{", ".join(f"{w:.2f}" for w in walls[label])})')
     replay_wall = statistics.median(walls['replay, 2-row CSV'])
-    floor = statistics.median(walls['import numpy, numba'])
-    print(f'  replay of a 2-row CSV: {replay_wall:.3f} s wall (goal < 0.5 s: '
-          f'{"met" if replay_wall < 0.5 else "not met"}), of which importing numpy + numba '
-          f'alone {floor:.3f} s')
+    print(f'  replay of a 2-row CSV: {replay_wall:.3f} s wall, '
+          f'{statistics.median(cpus["replay, 2-row CSV"]):.3f} s CPU (goal < 0.5 s wall: '
+          f'{"met" if replay_wall < 0.5 else "not met"}); with the JIT '
+          f'{statistics.median(walls["replay, JIT (AOT=0)"]):.3f} s wall; importing numpy '
+          f'alone {statistics.median(walls["import numpy"]):.3f} s, numpy + numba '
+          f'{statistics.median(walls["import numpy, numba"]):.3f} s')
     names = ('numpy', 'numba', 'vehicle_longdyn.cli.common', 'vehicle_longdyn.io.config',
-             'vehicle_longdyn.io.bags', 'vehicle_longdyn.analysis.consumption', 'scipy.linalg',
-             'scipy.interpolate', 'scipy.optimize', 'scipy.stats', 'rosbags')
-    costs = _import_costs(runs['replay, 2-row CSV'], env, names)
+             'vehicle_longdyn.io.bags', 'vehicle_longdyn.analysis.consumption',
+             'vehicle_longdyn.physics._aot_kernel', 'scipy.linalg', 'scipy.interpolate',
+             'scipy.optimize', 'scipy.stats', 'rosbags')
+    costs = _import_costs(replay, env, names, workdir)
     print('  replay imports (python -X importtime, cumulative, one run): '
           + ', '.join(f'{name} {costs[name]:.3f} s' for name in names if name in costs)
           + '; not imported: '
@@ -191,11 +225,14 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--startup-only', action='store_true', help='only the start-up figure')
     parser.add_argument('--rounds', type=int, default=7, help='start-up rounds (median)')
+    parser.add_argument('--package-dir', metavar='DIR',
+                        help='the folder holding the vehicle_longdyn package the start-up runs '
+                             '(default: the installed one when sourced, else this tree)')
     args = parser.parse_args(argv)
     config = load_config(CONFIG)
     workdir = tempfile.mkdtemp(prefix='bench_replay_')
     try:
-        startup(workdir, args.rounds)
+        startup(workdir, args.rounds, args.package_dir)
         if args.startup_only:
             return
         pedal_bag = shipped_pedal_bag()
