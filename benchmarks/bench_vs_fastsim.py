@@ -11,7 +11,7 @@ UDDS and HWFET cycle resources:
 * FASTSim's ``SimDrive.walk()`` (construction excluded), this package's
   ``vehicle_longdyn.drive_cycle(config, cycle)`` as a user calls it (the public API, compiled
   path: the driver model closed loop on the simulator, the result rows at the output rate;
-  no physics rate given, so steps of up to 10 ms refined to 1 kHz at events) and the same at
+  no physics rate given, so steps of up to 20 ms refined to 1 kHz at events) and the same at
   the fixed 1 kHz reference are timed alternately, A B C A B C, median of ``--repeat``
   (>= 7) each; the mass is perturbed by a few ppm on every call and each result is checked to
   move, so nothing can be cached between calls; the accuracy criteria of issue 13 (trace RMS,
@@ -450,6 +450,8 @@ def measure(name, cycle, repeat, params, energy_only=False):
         'fixed_s': statistics.median(fixed_times), 'criteria': accuracy(run, fixed),
         'fs': fs_e, 'pk': pk_e, 'moved': moved, 'report': res.report,
         'fs_cycle_m': float(np.sum(np.diff(t_cyc) * 0.5 * (v_cyc[1:] + v_cyc[:-1]))),
+        'steps': run.drive.kernel_steps if run is not None else {},
+        'fixed_steps': fixed.drive.kernel_steps.get('fine', 0) if fixed is not None else 0,
     }
 
 
@@ -527,6 +529,19 @@ def print_energies(name, cycle, r):
           f'{fs["cyc_met"]}')
 
 
+def write_configs(folder, names):
+    """The mapped configs as flat JSON files (what :func:`package_config` builds)."""
+    import json
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        vdict = fastsim_vehicle_dict(VEHICLES[name]['resource'])
+        flat = dict(package_flat(name, vdict), **{'vehicle.mass': float(vdict['mass_kilograms'])})
+        path = folder / f'fastsim_{name}.json'
+        path.write_text(json.dumps(flat, indent=1, sort_keys=True) + '\n')
+        print(f'wrote {path} ({len(flat)} parameters)')
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeat', type=int, default=7, help='timed calls per side (>= 7)')
@@ -534,7 +549,13 @@ def main(argv=None):
     ap.add_argument('--cycle', choices=CYCLES, action='append')
     ap.add_argument('--energy-only', action='store_true',
                     help='one call per side and no timing table: the energies alone')
+    ap.add_argument('--write-configs', metavar='DIR',
+                    help="write each vehicle's mapped config (flat JSON, FASTSim's mass) to "
+                    'DIR/fastsim_<vehicle>.json and exit (test/data: the accuracy tests of '
+                    'test/test_speed_scheme.py run on them without fastsim)')
     args = ap.parse_args(argv)
+    if args.write_configs:
+        return write_configs(pathlib.Path(args.write_configs), args.vehicle or sorted(VEHICLES))
     if args.repeat < 7:
         ap.error(f'--repeat = {args.repeat} is invalid: allowed >= 7')
     warnings.filterwarnings('ignore', category=DeprecationWarning)
@@ -544,7 +565,7 @@ def main(argv=None):
               f'physics {params.physics_rate_hz:g} Hz): energies only, no timing')
     else:
         print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle(config, '
-              f'cycle) (driver 10 Hz; no physics rate: steps up to 10 ms refined to 1 kHz at '
+              f'cycle) (driver 10 Hz; no physics rate: steps up to 20 ms refined to 1 kHz at '
               f'events) and at a fixed {params.physics_rate_hz:g} Hz; median of {args.repeat}, '
               f'alternating; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
         print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package ms":>11}{"ratio":>8}'
@@ -569,6 +590,12 @@ def main(argv=None):
                   f'{c["shift_s"] * 1e3:.0f} ms (<= 10), max |slip| {c["slip"][0]:.4f} vs '
                   f'{c["slip"][1]:.4f}: {"met" if met else "NOT met"}{flag}')
     print('  (goal: ratio <= 1.0; milestone 1: <= 10x)')
+    for (name, cycle), r in results.items():
+        st = r['steps']
+        if st:
+            print(f'  kernel steps of the timed run, {name} {cycle}: {sum(st.values()):,} '
+                  f'({st["macro"]:,} accepted macro steps, {st["rejected"]:,} rejected, '
+                  f'{st["fine"]:,} fine; fixed 1 kHz: {r["fixed_steps"]:,})')
     for (name, cycle), r in results.items():
         print_energies(name, cycle, r)
     if not ok:

@@ -2,13 +2,19 @@
 
 * the compiled loop writes the rows that replaying its pedals gives (fixed steps, to the bit),
   and the per-period ``Driver.control`` (what the cruise node calls) drives the same pedals;
-* without an explicit physics rate, ``drive_cycle`` / ``simulate`` take steps of up to 10 ms
+* without an explicit physics rate, ``drive_cycle`` / ``simulate`` take steps of up to 20 ms
   refined to 1 kHz at events: the issue's accuracy criteria against the fixed 1 kHz run
   (trace RMS +-0.01 km/h, positive tractive energy +-0.1 %, shift times +-10 ms, peak slip
-  within 5 % at a full-throttle launch and a full brake stop on mu = 0.3).
+  within 5 % at a full-throttle launch and a full brake stop on mu = 0.3) on UDDS and HWFET
+  with two shipped configs (manual, automated manual) and the two FASTSim vehicles of
+  ``benchmarks/bench_vs_fastsim.py`` (automatic petrol, electric; their mapped configs in
+  ``test/data``, written by ``bench_vs_fastsim.py --write-configs test/data``).
 
 The oracle is always the fixed-step 1 kHz run (the reference the node computes).
 """
+
+import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -19,6 +25,16 @@ from vehicle_longdyn.io.cycles import load_speed_cycle
 from vehicle_longdyn.physics.model import constant_inputs, simulate, Simulator
 
 KMH = 3.6
+DATA = pathlib.Path(__file__).resolve().parent / 'data'
+#: kernel steps per simulated second the scheme may take on a drive cycle (fixed: 1000;
+#: steps of at most 10 ms: >= 100; measured 52-56 on UDDS, 49-51 on HWFET)
+MAX_STEPS_PER_S = 70.0
+
+
+def _config(name):
+    if name.startswith('fastsim_'):
+        return vl.config_from_flat(json.loads((DATA / f'{name}.json').read_text()))
+    return vl.load_config(name)
 
 
 @pytest.fixture(scope='module')
@@ -76,19 +92,27 @@ def _shift_times(result):
     return result['time_s'][np.flatnonzero(np.diff(gear) != 0) + 1]
 
 
-@pytest.mark.parametrize('config', ['sedan', 'diesel_van'])     # manual, automated manual
+@pytest.mark.parametrize('config', ['sedan', 'diesel_van',             # manual, automated manual
+                                    'fastsim_fusion', 'fastsim_zoe'])  # automatic, electric
 @pytest.mark.parametrize('cycle', ['udds', 'hwfet'])
 def test_refined_steps_meet_the_accuracy_criteria_of_the_fixed_1_khz_run(config, cycle):
-    cfg = vl.load_config(config)
+    cfg = _config(config)
     fixed = vl.drive_cycle(cfg, cycle, physics_rate_hz=1000.0)
     refined = vl.drive_cycle(cfg, cycle)
+    # fewer steps: what the scheme is for (counts, not times)
+    duration = fixed.result['time_s'][-1]
+    assert sum(fixed.drive.kernel_steps.values()) == fixed.drive.kernel_steps['fine'] \
+        == round(duration * 1000.0)
+    steps = refined.drive.kernel_steps
+    assert steps['macro'] > 0 and steps['fine'] > 0
+    assert sum(steps.values()) <= MAX_STEPS_PER_S * duration, steps
     assert abs(refined.trace.rms_error_m_per_s - fixed.trace.rms_error_m_per_s) * KMH <= 0.01
     e_fixed = _positive_tractive_j(fixed.result)
     assert _positive_tractive_j(refined.result) == pytest.approx(e_fixed, rel=1e-3)
     assert refined.result.energy['source'] == pytest.approx(fixed.result.energy['source'],
                                                             rel=1e-3)
     a, b = _shift_times(fixed.result), _shift_times(refined.result)
-    assert a.size == b.size and a.size > 5
+    assert a.size == b.size and a.size > (1 if cfg.n_gears == 1 else 5)
     assert np.max(np.abs(a - b)) <= 0.010 + 1e-9
     # the outputs stay on the output grid
     np.testing.assert_array_equal(refined.result['time_s'], fixed.result['time_s'])
@@ -118,8 +142,46 @@ def test_no_slip_event_is_missed_on_low_friction(sedan, case):
     assert refined.speed_m_per_s[-1] == pytest.approx(fixed.speed_m_per_s[-1], abs=0.01)
 
 
+def test_a_stop_is_located_at_the_fixed_run_s_step(sedan):
+    """A full brake stop on mu = 0.3 from 25 m/s (locked wheels): the first output at rest is
+    the fixed 1 kHz run's, to the millisecond."""
+    cfg = vl.config_from_flat({'road.friction_scale': 0.3, 'initial.speed': 25.0,
+                               'initial.gear': 0}, base=sedan)
+    cycle = constant_inputs(16.0, brake=1.0, gear=0)
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0)
+    refined = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0,
+                       max_step_s=0.02)
+    t_fixed = fixed.time_s[np.argmax(fixed.speed_m_per_s == 0.0)]
+    t_refined = refined.time_s[np.argmax(refined.speed_m_per_s == 0.0)]
+    # mu g (1 - ...) ~ 2.9 m/s^2 with the load transfer: about 8.6 s; at rest at the end
+    assert 5.0 < t_fixed < 15.0 and fixed.speed_m_per_s[-1] == 0.0
+    assert abs(t_refined - t_fixed) <= 0.001 + 1e-9
+    assert np.all(refined.speed_m_per_s[refined.time_s >= t_refined] == 0.0)
+
+
+def test_long_steps_converge_to_the_fixed_run_at_first_order(sedan):
+    """A 20 s coast-down in top gear at part throttle (nothing switches; the rows at 100 Hz
+    fall inside and at the end of the macro steps): the scheme is the linearly implicit Euler
+    step at the macro step's length, so its error against the fixed 1 kHz run is first order:
+    about twice as large with 20 ms steps as with 10 ms ones, and small."""
+    cfg = vl.config_from_flat({'initial.speed': 25.0, 'initial.gear': 5}, base=sedan)
+    cycle = constant_inputs(20.0, throttle=0.3, gear=5)
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    assert np.all(fixed.gear == 5) and fixed.speed_m_per_s[-1] < 24.0   # it moves
+    err = {}
+    for max_step in (0.01, 0.02):
+        run = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0,
+                       max_step_s=max_step)
+        np.testing.assert_array_equal(run.time_s, fixed.time_s)
+        err[max_step] = np.abs(run.speed_m_per_s - fixed.speed_m_per_s).max()
+        assert np.abs(run.distance_m - fixed.distance_m).max() < 0.02
+    # error ~ (steps per macro step - 1) dt: 19 / 9 with 1 ms fine steps
+    assert 1.6 < err[0.02] / err[0.01] < 2.6, err
+    assert err[0.02] < 1e-3
+
+
 def test_a_bad_max_step_is_one_line(sedan):
-    for bad in (0.02, 0.0015, -0.001, float('nan')):
+    for bad in (0.021, 0.03, 0.0015, -0.001, float('nan')):
         with pytest.raises(ValueError, match=r'max_step_s = .* is invalid: allowed 0'):
             DriverParams(max_step_s=bad)
         with pytest.raises(ValueError, match=r'max_step_s = .* is invalid: allowed 0'):

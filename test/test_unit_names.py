@@ -103,9 +103,9 @@ def test_result_fields_are_the_channel_names():
 
 def test_result_fields_say_their_unit():
     # the per-axle, angle and torque fields too; slip, gear, pedals, SOC and the records
-    # (energy dict, pedals, report) have no unit
+    # (energy dict, pedals, report) and the step counts (kernel_steps) have no unit
     unitless = {'slip', 'front_slip', 'rear_slip', 'gear', 'energy', 'battery_soc', 'throttle',
-                'brake', 'road_grade', 'pedals', 'report', 'result'}
+                'brake', 'road_grade', 'pedals', 'report', 'result', 'kernel_steps'}
     suffixes = ('_s', '_m_per_s', '_rad_per_s', '_n', '_m', '_m_per_s2', '_rad', '_nm',
                 '_g_per_s', '_g', '_w')
     for cls in _result_records():

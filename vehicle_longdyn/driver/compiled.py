@@ -258,7 +258,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
 @jit_alloc
 def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, cs,
                tt, vt, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
-               w_eng, g_eng):
+               w_eng, g_eng, ctl):
     """Drive the speed cycle (tt, vt) for ``n_ctrl`` control periods of ``per`` physics
     steps of ``dt`` from the control memory ``cs``; pedals into thr/brk/gears,
     control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
@@ -269,6 +269,7 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     t0 = tt[0]
     row = np.zeros(thr_grid.shape[0])
     work = np.empty_like(s)
+    ends = np.empty((2, out.shape[1]))
     n_look = int(d[N_LOOK])
     refs = np.empty(REF_LOOK + n_look)
     K.record(p, s, dt, out, 0)
@@ -292,8 +293,9 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd
-        n_rows = stepper.advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade,
-                                           dt, per, out_every, coarse, out, n_rows)
+        n_rows = stepper.advance_recording(p, tab, s, work, ends, ctl, throttle, brake,
+                                           gear_cmd, grade, dt, per, out_every, coarse, out,
+                                           n_rows)
     return n_rows
 
 

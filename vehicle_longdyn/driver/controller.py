@@ -54,6 +54,7 @@ from vehicle_longdyn.driver import compiled as C
 from vehicle_longdyn.driver.trace import TraceReport, trace_report
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
+from vehicle_longdyn.physics import stepper
 from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_source_speed_rad_per_s,
                                            pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
@@ -95,7 +96,7 @@ class DriverParams:
     upshift_look_ahead_s : horizon of the target a voluntary upshift must be able to follow, s.
     max_step_s : 0 (default) steps the physics at ``physics_rate_hz``, fixed (what the sim
         node computes); > 0 lets it take error-controlled steps of up to this long, a whole
-        number of physics steps and at most 10 ms, refined to ``physics_rate_hz`` at every
+        number of physics steps and at most 20 ms, refined to ``physics_rate_hz`` at every
         launch, shift, lock-up, stop and slip event (:mod:`vehicle_longdyn.physics.stepper`).
     """
 
@@ -164,7 +165,9 @@ class DriveResult:
     including the end of the cycle.
     ``energy`` holds the simulator's energy terms (J, see :mod:`vehicle_longdyn.physics.model`)
     and ``distance_m`` the distance driven, both at the end of the cycle; ``result`` the
-    simulator's outputs at the output rate when one was asked for.
+    simulator's outputs at the output rate when one was asked for; ``kernel_steps`` the
+    kernel steps the run took (``macro``, ``rejected`` and ``fine``,
+    :func:`~vehicle_longdyn.physics.stepper.step_counts`; fixed steps count as fine).
     """
 
     pedals: PedalCycle
@@ -177,6 +180,7 @@ class DriveResult:
     energy: Dict[str, float] = field(default_factory=dict)
     distance_m: float = 0.0
     result: Optional[SimResult] = None
+    kernel_steps: Dict[str, int] = field(default_factory=dict)
 
 
 class Driver:
@@ -343,11 +347,12 @@ class Driver:
         gears, g_eng = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         speed, w_eng = np.zeros(n), np.zeros(n)
         out = np.zeros((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
+        ctl = stepper.control_memory(coarse)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
                             C.THROTTLE_GRID, cs, tt, vt, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
-                            w_eng, g_eng)
+                            w_eng, g_eng, ctl)
         times = np.arange(n) * dt_ctrl
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
@@ -360,7 +365,8 @@ class Driver:
         return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,
                            target_speed_m_per_s=target,
                            engine_speed_rad_per_s=w_eng, gear=g_eng, report=report, energy=energy,
-                           distance_m=float(s[ST.X]), result=result)
+                           distance_m=float(s[ST.X]), result=result,
+                           kernel_steps=stepper.step_counts(ctl))
 
 
 def drive_cycle(config: VehicleConfig, cycle_time_s, cycle_speed_m_per_s, *,

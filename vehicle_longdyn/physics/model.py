@@ -220,7 +220,7 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     The run lasts until the last input sample (or ``duration_s``); outputs are sampled every
     ``physics_rate_hz / output_rate_hz`` steps (a whole number), starting with t = 0.
     ``max_step_s`` 0 steps at ``physics_rate_hz``, fixed; > 0 (a whole number of physics
-    steps, at most 10 ms) takes error-controlled steps refined to ``physics_rate_hz`` at
+    steps, at most 20 ms) takes error-controlled steps refined to ``physics_rate_hz`` at
     every event (:mod:`~vehicle_longdyn.physics.stepper`).
     """
     physics_rate_hz = check_physics_rate(physics_rate_hz)
@@ -243,8 +243,10 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     out = np.zeros((n_rows, K.N_OUT))
     coarse = coarse_steps(max_step_s, physics_rate_hz)
     if coarse > 1:
-        rows = stepper.run(p, tab, s, np.empty_like(s), cycle.time_s, cycle.throttle, cycle.brake,
-                           cycle.gear, cycle.road_grade, dt, n_steps, every, coarse, out)
+        ctl = stepper.control_memory(coarse)
+        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((2, K.N_OUT)), ctl,
+                           cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
+                           cycle.road_grade, dt, n_steps, every, coarse, out)
     else:
         rows = K.run(p, tab, s, cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                      cycle.road_grade, dt, n_steps, every, out)

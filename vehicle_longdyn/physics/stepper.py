@@ -8,16 +8,21 @@ whenever the count is a multiple of ``out_every``, exactly as
 
 * ``coarse <= 1``: fixed steps of ``dt`` (what the node and ``simulate`` compute).
 * ``coarse > 1``: the error-controlled scheme of the offline tools. The interval is covered by
-  macro steps of up to ``coarse`` fine steps that never cross an output instant. A macro step
-  is taken from a checkpoint and accepted only if nothing switched and the tyres stayed in
-  their near-linear range over it (:func:`_smooth`): same gear, shift target, clutch and
-  standstill state, no wheel locking or unlocking, no stop, the engine below its rev limiter,
-  no gear threshold or launch speed crossed (the gear logic would switch at the next step),
-  both tyres' slips below ``SLIP_SMOOTH`` and changed by less than ``SLIP_STEP`` (the
-  transient after a pedal change). Otherwise the state goes back to the
-  checkpoint and the macro step is redone in fine steps, so launches, shifts, lock-up, stops
-  and slip events are resolved at the reference rate, at the step where the reference puts
-  them. The output grid is kept: every row is at a multiple of ``out_every`` fine steps.
+  macro steps of up to ``coarse`` fine steps (the kernel's linearly implicit step is stable
+  at any length; the tyres' relaxation keeps its impulse over a long implicit step). A macro
+  step is taken from a checkpoint and accepted only if nothing switched and the tyres stayed
+  in their near-linear range over it (:func:`_smooth`): same gear, shift target, clutch and
+  standstill state, no wheel locking or unlocking, no stop, the engine below its rev
+  limiter, both tyres' slips below ``SLIP_SMOOTH``, and nothing the gear logic would switch
+  at the next step (:func:`_pending`: a gear threshold or the launch speed crossed).
+  Otherwise the state goes back to the checkpoint and the step is halved: an event is
+  located by bisection down to one fine step, so launches, shifts, lock-up, stops and slip
+  events happen at the fine step where the reference puts them (a shift's engagement, a
+  timed event, is stepped to exactly). Where the state stays rough (a slip event) the fine
+  steps go on, trying a macro step again after a doubling wait (``ctl``, kept across calls).
+  The output grid is kept: a row whose instant falls inside an accepted macro step is
+  interpolated linearly between its two ends (every channel; the discrete ones are equal at
+  both ends of a smooth step), a row at its end is the state itself.
   With actuator dynamics on (their dead time counts fine steps) the steps stay fixed.
 """
 
@@ -37,19 +42,52 @@ assert _HISTORY_END - _HISTORY_START == 2 * AC.DELAY_CAPACITY
 SLIP_SMOOTH = 0.02
 #: largest change of a slip over one macro step (a transient after a pedal change)
 SLIP_STEP = 0.002
+#: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
+#: to try, the fine steps to wait before trying one, the wait after the next failed try;
+#: then the counts of accepted macro steps, rejected macro steps and fine steps
+CTL_TRY, CTL_WAIT, CTL_BACKOFF, CTL_MACRO, CTL_REJECTED, CTL_FINE, N_CTL = range(7)
+#: longest wait, in fine steps, before a macro step is tried again in a rough stretch
+MAX_BACKOFF = 64.0
+
+
+def control_memory(coarse: int):
+    """The step control memory at the start of a run (:data:`N_CTL` floats)."""
+    import numpy as np
+    ctl = np.zeros(N_CTL)
+    ctl[CTL_TRY] = coarse
+    ctl[CTL_BACKOFF] = 1.0
+    return ctl
+
+
+def step_counts(ctl) -> dict:
+    """The kernel steps a run took: accepted and rejected macro steps, fine steps."""
+    return {'macro': int(ctl[CTL_MACRO]), 'rejected': int(ctl[CTL_REJECTED]),
+            'fine': int(ctl[CTL_FINE])}
+
+
+@jit
+def _rough(p, s):
+    """True if the state is outside the range a macro step may start from (module doc)."""
+    return abs(s[ST.SLIPF]) > SLIP_SMOOTH or abs(s[ST.SLIPR]) > SLIP_SMOOTH \
+        or s[ST.WE] >= SC.LIMITER_START * p[SC.MAX_SPEED] * 0.98
 
 
 @jit
 def _pending(p, tab, s, gear_cmd):
     """True if the gear logic would switch something at the start of the next step: a gear
-    threshold or the launch speed was crossed inside the macro step (which then locates it
-    with fine steps)."""
+    command or threshold, or the launch speed crossed (a macro step ending so is located
+    with fine steps; a macro step starting so begins with a fine step)."""
     if s[ST.TARGET] != ST.NO_TARGET:
         return False
     cur = int(s[ST.GEAR])
-    if gear_cmd > 0 and p[GB.AUTO] > 0.5:
+    if gear_cmd <= 0:
+        if cur != 0:
+            return True
+    elif p[GB.AUTO] > 0.5:
         if GB.auto_gear(p, tab, s) != cur:
             return True
+    elif min(int(gear_cmd), int(p[GB.N_GEARS])) != cur:
+        return True
     if cur > 0:
         w = GB.gear_ratio(p, tab, cur) * GB.driven_speed(p, s)
         if s[ST.CLUTCH] == ST.CLUTCH_SLIP and w >= p[SC.LAUNCH]:
@@ -69,13 +107,17 @@ def _smooth(p, c, s):
         return False
     if (s[ST.V] == 0.0) != (c[ST.V] == 0.0) or s[ST.V] * c[ST.V] < 0.0:
         return False
-    if s[ST.WE] >= SC.LIMITER_START * p[SC.MAX_SPEED] * 0.98:
+    if abs(s[ST.SLIPF] - c[ST.SLIPF]) > SLIP_STEP \
+            or abs(s[ST.SLIPR] - c[ST.SLIPR]) > SLIP_STEP:
         return False
-    for i in (ST.SLIPF, ST.SLIPR):
-        if abs(s[i]) > SLIP_SMOOTH or abs(c[i]) > SLIP_SMOOTH \
-                or abs(s[i] - c[i]) > SLIP_STEP:
-            return False
-    return True
+    return not (_rough(p, s) or _rough(p, c))
+
+
+@jit
+def _steps_before_engaging(s, dt):
+    """Fine steps a shift in progress may still be covered by before the step that engages
+    (which is taken fine, as the reference takes it)."""
+    return int(s[ST.SHIFT_LEFT] / dt) - 1
 
 
 @jit
@@ -99,38 +141,82 @@ def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, o
 
 
 @jit
-def advance_recording(p, tab, s, work, throttle, brake, gear_cmd, grade, dt, n_steps,
-                      out_every, coarse, out, n_rows):
+def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
+    """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``):
+    interpolated inside, the state at its end; ``ends`` is scratch of two rows."""
+    j = (done // out_every + 1) * out_every
+    if j < done + m:
+        K.record(p, c, dt, ends, 0)
+        K.record(p, s, dt, ends, 1)
+    while j <= done + m and n_rows < out.shape[0]:
+        if j == done + m:
+            K.record(p, s, dt, out, n_rows)
+        else:
+            f = (j - done) / m
+            for col in range(out.shape[1]):
+                out[n_rows, col] = ends[0, col] + f * (ends[1, col] - ends[0, col])
+            out[n_rows, 0] = float(j) * dt
+            out[n_rows, 6] = ends[0, 6]
+        n_rows += 1
+        j += out_every
+    return n_rows
+
+
+@jit
+def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, grade, dt,
+                      n_steps, out_every, coarse, out, n_rows):
     """Advance ``n_steps`` fine steps of ``dt`` under held inputs (module docstring);
-    ``work`` is scratch space of the state's size. Returns the number of rows written."""
+    ``work`` is scratch space of the state's size, ``ends`` of two output rows, ``ctl`` the
+    step control memory (:func:`control_memory`). Returns the number of rows written."""
     if coarse <= 1 or p[AC.ACTIVE] > 0.5:
         # actuator dynamics count their dead time in fine steps: fixed steps then
+        ctl[CTL_FINE] += n_steps
         return _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every,
                      out, n_rows)
     left = n_steps
     while left > 0:
         done = int(s[ST.NSTEP])
-        m = min(coarse, left, out_every - done % out_every)
-        if m > 1:
+        m = min(int(ctl[CTL_TRY]), left)
+        if s[ST.TARGET] != ST.NO_TARGET:
+            m = min(m, _steps_before_engaging(s, dt))
+        rough = m > 1 and _rough(p, s)
+        if m > 1 and not rough and not _pending(p, tab, s, gear_cmd):
             _copy(s, work)
             K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
             s[ST.NSTEP] = done + m
             if _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd):
-                if (done + m) % out_every == 0 and n_rows < out.shape[0]:
-                    K.record(p, s, dt, out, n_rows)
-                    n_rows += 1
+                n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
                 left -= m
+                ctl[CTL_MACRO] += 1.0
+                if m == int(ctl[CTL_TRY]):
+                    ctl[CTL_TRY] = min(2 * m, coarse)
+                ctl[CTL_BACKOFF] = 1.0
                 continue
             _copy(work, s)
-        n_rows = _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, m, out_every, out,
+            ctl[CTL_REJECTED] += 1.0
+            if m >= 4:
+                ctl[CTL_TRY] = m // 2          # bisect towards the event
+                continue
+            rough = True
+        if rough:
+            # rough at two fine steps: go on in fine steps, try again after a wait
+            ctl[CTL_TRY] = 1.0
+            ctl[CTL_WAIT] = ctl[CTL_BACKOFF]
+            ctl[CTL_BACKOFF] = min(2.0 * ctl[CTL_BACKOFF], MAX_BACKOFF)
+        n_rows = _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, 1, out_every, out,
                        n_rows)
-        left -= m
+        left -= 1
+        ctl[CTL_FINE] += 1.0
+        if ctl[CTL_TRY] < 2.0:
+            ctl[CTL_WAIT] -= 1.0
+            if ctl[CTL_WAIT] <= 0.0:
+                ctl[CTL_TRY] = 2.0
     return n_rows
 
 
 @jit
-def run(p, tab, s, work, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_every,
-        coarse, out):
+def run(p, tab, s, work, ends, ctl, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps,
+        out_every, coarse, out):
     """:func:`~vehicle_longdyn.physics.kernel.run` (zero-order-hold inputs, a row every
     ``out_every`` steps, row 0 the initial state) with :func:`advance_recording` over each
     stretch of held inputs: the same rows as the kernel's loop with ``coarse <= 1``.
@@ -148,7 +234,7 @@ def run(p, tab, s, work, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, o
         m = 1          # steps until the next input sample takes over
         while i + m < n_steps and not (j + 1 < n_in and t_in[j + 1] <= t0 + (i + m) * dt + 1e-9):
             m += 1
-        k = advance_recording(p, tab, s, work, thr_in[j], brk_in[j], gear_in[j], grade_in[j],
-                              dt, m, out_every, coarse, out, k)
+        k = advance_recording(p, tab, s, work, ends, ctl, thr_in[j], brk_in[j], gear_in[j],
+                              grade_in[j], dt, m, out_every, coarse, out, k)
         i += m
     return k
