@@ -20,7 +20,6 @@ import json
 import os
 import random
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,8 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from bag_checks import check_bag  # noqa: E402
-from conftest import (installed_executable, NodeProcess, START_TIMEOUT_S,  # noqa: E402
-                      STOP_TIMEOUT_S)
+from conftest import START_TIMEOUT_S, STOP_TIMEOUT_S  # noqa: E402
 
 NS = '/car1'
 MARKERS = f'{NS}/coastdown/run_marker'
@@ -106,37 +104,6 @@ def sim_reset(ros):
 
 
 # ---------------------------------------------------------------------------- make soak
-class Launcher:
-    """conftest's launch_exe outside pytest: children of one ROS domain, always stopped."""
-
-    def __init__(self, domain: int, workdir: str):
-        self.domain, self.workdir, self.started = domain, workdir, []
-
-    def __call__(self, name, params_files=(), ros_args=(), args=()):
-        cmd = [installed_executable(name), *args]
-        if params_files or ros_args:
-            cmd.append('--ros-args')
-            for path in params_files:
-                cmd += ['--params-file', str(path)]
-            cmd += list(ros_args)
-        log_path = os.path.join(self.workdir, f'{name}_{len(self.started)}.log')
-        env = dict(os.environ, PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0',
-                   ROS_DOMAIN_ID=str(self.domain))
-        with open(log_path, 'w') as log:
-            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                    cwd=self.workdir)
-        node = NodeProcess(proc, log_path)
-        self.started.append(node)
-        return node
-
-    def stop_all(self):
-        for node in self.started:
-            if node.running():
-                node.interrupt(signal.SIGINT, timeout_s=STOP_TIMEOUT_S)
-            if node.running():
-                node.kill()
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--trials', type=int, default=50)
@@ -145,10 +112,10 @@ def main(argv=None) -> int:
     parser.add_argument('--seed', type=int, default=14)
     args = parser.parse_args(argv)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    from conftest import claim_domain_id, release_domain_id, RosHarness
+    from conftest import claim_domain_id, Launcher, release_domain_id, RosHarness
     domain = claim_domain_id()
     workdir = tempfile.mkdtemp(prefix='coastdown_signals_')
-    launch = Launcher(domain, workdir)
+    launch = Launcher(domain, workdir, stop_timeout_s=STOP_TIMEOUT_S)
     rng = random.Random(args.seed)
     failures, phases = [], {}
     ros = RosHarness(domain)

@@ -170,8 +170,8 @@ def warm_installed_kernel(ros_domain: int, tmp_path) -> None:
     if _kernel_warm:
         return
     node = spawn([installed_executable('sim'), '--ros-args', '--params-file',
-                  config_path('sedan.yaml')], str(tmp_path / 'sim_warm_up.log'), ros_domain,
-                 tmp_path)
+                  config_path('sedan.yaml')], os.path.join(str(tmp_path), 'sim_warm_up.log'),
+                 ros_domain, tmp_path)
     deadline = time.monotonic() + WARM_UP_TIMEOUT_S
     try:
         while node.running() and time.monotonic() < deadline:
@@ -186,18 +186,24 @@ def warm_installed_kernel(ros_domain: int, tmp_path) -> None:
     assert _kernel_warm, 'the installed sim did not warm up:\n' + node.output()
 
 
-@pytest.fixture
-def launch_exe(ros_domain, tmp_path):
-    """Start installed executables; every one is stopped (SIGINT, then SIGKILL) at teardown.
+class Launcher:
+    """Starts children in one ROS domain, their logs in ``workdir``; :meth:`stop_all` stops
+    every one (SIGINT, then SIGKILL). The ``launch_exe`` fixture is one; the soak scripts
+    (``test/soak_node.py``, ``test/coastdown_signals.py``) use it outside pytest.
 
     The first ``sim`` of the session is preceded by :func:`warm_installed_kernel`.
     """
-    started: List[NodeProcess] = []
 
-    def start(name: str, params_files=(), ros_args=(), args=(),
-              env: Optional[Dict[str, str]] = None, prefix=()) -> NodeProcess:
+    def __init__(self, ros_domain: int, workdir, stop_timeout_s: float = 5.0):
+        self.ros_domain, self.workdir = ros_domain, str(workdir)
+        self.stop_timeout_s = stop_timeout_s
+        self.started: List[NodeProcess] = []
+
+    def __call__(self, name: str, params_files=(), ros_args=(), args=(),
+                 env: Optional[Dict[str, str]] = None, prefix=()) -> NodeProcess:
+        """Start the installed executable ``name`` (``ros2 run vehicle_longdyn NAME``)."""
         if name == 'sim':
-            warm_installed_kernel(ros_domain, tmp_path)
+            warm_installed_kernel(self.ros_domain, self.workdir)
         # prefix: a wrapper command (``prlimit --fsize=N --``, ``setpriv ...``)
         cmd = [*prefix, installed_executable(name), *args]
         if params_files or ros_args:
@@ -205,19 +211,32 @@ def launch_exe(ros_domain, tmp_path):
             for path in params_files:
                 cmd += ['--params-file', str(path)]
             cmd += list(ros_args)
-        node = spawn(cmd, str(tmp_path / f'{name}_{len(started)}.log'), ros_domain, tmp_path,
-                     env)
-        started.append(node)
+        return self.command(name, cmd, env)
+
+    def command(self, label: str, cmd: List[str],
+                env: Optional[Dict[str, str]] = None) -> NodeProcess:
+        """Start any command, its output to ``<workdir>/<label>_<n>.log``."""
+        log_path = os.path.join(self.workdir, f'{label}_{len(self.started)}.log')
+        node = spawn(cmd, log_path, self.ros_domain, self.workdir, env)
+        self.started.append(node)
         return node
 
-    try:
-        yield start
-    finally:
-        for node in started:
+    def stop_all(self) -> None:
+        for node in self.started:
             if node.running():
-                node.interrupt(signal.SIGINT, timeout_s=5.0)
+                node.interrupt(signal.SIGINT, timeout_s=self.stop_timeout_s)
             if node.running():
                 node.kill()
+
+
+@pytest.fixture
+def launch_exe(ros_domain, tmp_path):
+    """Start installed executables (a :class:`Launcher`); every one is stopped at teardown."""
+    launcher = Launcher(ros_domain, tmp_path)
+    try:
+        yield launcher
+    finally:
+        launcher.stop_all()
 
 
 @pytest.fixture

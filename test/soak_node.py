@@ -43,7 +43,6 @@ import re
 import shutil
 import signal
 import struct
-import subprocess
 import sys
 import tempfile
 import time
@@ -54,7 +53,8 @@ sys.path.insert(0, HERE)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 
-from conftest import claim_domain_id, installed_executable, release_domain_id  # noqa: E402
+from conftest import (claim_domain_id, Launcher, release_domain_id, RosHarness,  # noqa: E402
+                      warm_installed_kernel)
 
 SEDAN = os.path.join(REPO, 'config', 'sedan.yaml')
 CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -186,30 +186,20 @@ def check_segment(seg) -> str:
 
 
 # ---------------------------------------------------------------------------- the harness
-class Harness:
-    def __init__(self, domain: int, workdir: str):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-        self.rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.node = Node('soak_driver', context=self.context)
-        self.executor.add_node(self.node)
-        self.domain = domain
-        self.workdir = workdir
-        self.ticks = None
+class Driver:
+    """The random pedals and the sim's tick count (its ``/diagnostics``), on a test node of
+    conftest's :class:`RosHarness`."""
 
+    def __init__(self, ros):
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64, Int8
+        self.ros = ros
+        self.ticks = None
         self.Float64, self.Int8 = Float64, Int8
-        self.pubs = {name: self.node.create_publisher(Float64, '/' + name, 10)
+        self.pubs = {name: ros.node.create_publisher(Float64, '/' + name, 10)
                      for name in ('throttle', 'brake', 'road_grade')}
-        self.pubs['gear'] = self.node.create_publisher(Int8, '/gear', 10)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.pubs['gear'] = ros.node.create_publisher(Int8, '/gear', 10)
+        ros.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
 
     def _on_diag(self, msg) -> None:
         for status in msg.status:
@@ -217,40 +207,12 @@ class Harness:
                 values = {kv.key: kv.value for kv in status.values}
                 self.ticks = int(values['ticks'])
 
-    def start(self, name, cmd, env=None):
-        log = open(os.path.join(self.workdir, f'{name}.log'), 'w')
-        child_env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain), PYTHONUNBUFFERED='1',
-                         RCUTILS_COLORIZED_OUTPUT='0', **(env or {}))
-        return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env,
-                                cwd=self.workdir)
-
     def pedals(self, rng: random.Random) -> None:
         F = self.Float64
         self.pubs['throttle'].publish(F(data=rng.random()))
         self.pubs['brake'].publish(F(data=rng.random() if rng.random() < 0.2 else 0.0))
         self.pubs['road_grade'].publish(F(data=rng.uniform(-0.1, 0.1)))
         self.pubs['gear'].publish(self.Int8(data=rng.randint(0, 5)))
-
-    def spin_for(self, duration_s: float) -> None:
-        deadline = time.monotonic() + duration_s
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def close(self) -> None:
-        self.executor.remove_node(self.node)
-        self.node.destroy_node()
-        self.executor.shutdown(timeout_sec=5.0)
-        self.rclpy.try_shutdown(context=self.context)
-
-
-def stop(proc, timeout_s: float = 30.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        return proc.wait()
 
 
 def warnings_in(path: str):
@@ -274,11 +236,13 @@ def quarter_ratio(values) -> float:
 def run_soak(args) -> int:
     domain = claim_domain_id()
     workdir = tempfile.mkdtemp(prefix='soak_node_')
-    harness = Harness(domain, workdir)
+    ros = RosHarness(domain)
+    launch = Launcher(domain, workdir, stop_timeout_s=10.0)
     problems = []
     samples = []
     procs = {}
     try:
+        driver = Driver(ros)
         params = os.path.join(workdir, 'soak.yaml')
         with open(params, 'w') as stream:
             stream.write('/**:\n  ros__parameters:\n    publish_clock: true\n'
@@ -286,21 +250,21 @@ def run_soak(args) -> int:
                          '    input_timeout_s: 0.0\n')
         rec_dir = os.path.join(workdir, 'bags')
         os.makedirs(rec_dir)
-        procs['recorder'] = harness.start('recorder', [
+        warm_installed_kernel(domain, workdir)     # before the recorder: its own sim
+        procs['recorder'] = launch.command('recorder', [
             sys.executable, os.path.abspath(__file__), '--role', 'recorder', '--out', rec_dir,
             '--segment', repr(args.segment)])
-        procs['sim'] = harness.start('sim', [installed_executable('sim'), '--ros-args',
-                                             '--params-file', SEDAN, '--params-file', params])
+        procs['sim'] = launch('sim', params_files=[SEDAN, params])
         print(f'soak: sim (publish_clock, real_time_factor 0, {RATE_HZ:g} Hz) with random '
               f'pedals and a recorder, {args.duration:g} s of wall time ({args.warm_up:g} s '
               f'warm-up), ROS_DOMAIN_ID {domain}, {os.cpu_count()} CPUs, logs in {workdir}',
               flush=True)
         rng = random.Random(args.seed)
         deadline = time.monotonic() + 120.0
-        while harness.ticks is None:
-            if time.monotonic() > deadline or any(p.poll() is not None for p in procs.values()):
+        while driver.ticks is None:
+            if time.monotonic() > deadline or not all(p.running() for p in procs.values()):
                 raise RuntimeError(f'the sim did not start (logs in {workdir})')
-            harness.spin_for(0.1)
+            ros.spin_for(0.1)
         t_start = time.monotonic()
         next_sample = t_start
         next_pedal = t_start
@@ -311,16 +275,16 @@ def run_soak(args) -> int:
         while True:
             now = time.monotonic()
             for name, proc in procs.items():
-                if proc.poll() is not None:
-                    raise RuntimeError(f'{name} exited with status {proc.returncode} '
-                                       f'(log {workdir}/{name}.log)')
+                if not proc.running():
+                    raise RuntimeError(f'{name} exited with status {proc.proc.returncode} '
+                                       f'(log {proc.log_path})')
             if now >= next_pedal:
-                harness.pedals(rng)
+                driver.pedals(rng)
                 next_pedal += PEDAL_PERIOD_S
             if now >= next_sample:
-                sim_rss, sim_cpu = proc_stats(procs['sim'].pid)
-                rec_rss, rec_cpu = proc_stats(procs['recorder'].pid)
-                sample = dict(t=now - t_start, ticks=harness.ticks, sim_rss=sim_rss,
+                sim_rss, sim_cpu = proc_stats(procs['sim'].proc.pid)
+                rec_rss, rec_cpu = proc_stats(procs['recorder'].proc.pid)
+                sample = dict(t=now - t_start, ticks=driver.ticks, sim_rss=sim_rss,
                               sim_cpu=sim_cpu, rec_rss=rec_rss, rec_cpu=rec_cpu)
                 if samples:
                     prev = samples[-1]
@@ -350,8 +314,9 @@ def run_soak(args) -> int:
                         checked += 1
                     shutil.rmtree(seg['path'], ignore_errors=True)
                 checked_lines = len(lines)
-            harness.executor.spin_once(timeout_sec=0.005)
-        status = {name: stop(proc) for name, proc in procs.items()}
+            ros.spin_once(0.005)
+        status = {name: proc.interrupt(signal.SIGINT, timeout_s=30.0)
+                  for name, proc in procs.items()}
         for name, rc in status.items():
             if rc != 0:
                 problems.append(f'{name} exited with status {rc} on SIGINT')
@@ -364,15 +329,13 @@ def run_soak(args) -> int:
             else:
                 checked += 1
             shutil.rmtree(seg['path'], ignore_errors=True)
-        for name in procs:
-            for line in warnings_in(os.path.join(workdir, f'{name}.log')):
+        for name, proc in procs.items():
+            for line in warnings_in(proc.log_path):
                 problems.append(f'unexpected warning in the {name} log: {line}')
         problems += report(samples, records, checked, args)
     finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                stop(proc, 10.0)
-        harness.close()
+        launch.stop_all()
+        ros.close()
         release_domain_id(domain)
     for text in problems:
         print(f'soak: FAIL: {text}', flush=True)
