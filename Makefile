@@ -76,13 +76,15 @@ bench: build $(BENCH_STAMP)
 	$(SOURCED); for b in benchmarks/bench_*.py; do echo "== $$b"; $(VENV)/bin/python $$b || exit 1; done
 
 # Long statistical runs that are not in the suite (the suite has a 200-seed slice).
-# The kernel fuzz (issue 14): 2,500 random valid configs x 5,000 steps; fails on any finding.
+# The kernel fuzz (issue 14): 4,000 random valid configs drawn x 5,000 steps (about half are
+# refused at load: >= 2,000 run, >= 1e7 steps in all); fails on any finding.
 # Then the sim's inputs and parameters at soak size (a 10 kHz flood for 60 s, 300 batches of bad
 # inputs, 1,000 SetParameters), SIGINT/SIGTERM at 50 random moments of a coast-down, and the
 # 1-hour soak of the sim at real_time_factor 0 with a recorder (RSS, rate, CPU; issue 14).
 soak: build
 	$(SOURCED); $(VENV)/bin/python test/soak_coastdown.py
-	$(SOURCED); $(VENV)/bin/python -W ignore test/kernel_fuzz.py --configs 2500 --steps 5000
+	$(SOURCED); $(VENV)/bin/python -W ignore test/kernel_fuzz.py --configs 4000 --steps 5000 \
+	  --save out/kernel_fuzz_failures.pkl
 	$(SOURCED); $(VENV)/bin/python -m pytest -q -s -p no:cacheprovider test/soak_inputs.py
 	$(SOURCED); $(VENV)/bin/python test/coastdown_signals.py --trials 50
 	$(SOURCED); $(VENV)/bin/python test/soak_node.py --duration 3600 --warm-up 600

@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import pickle
 import sys
 import time
 import traceback
@@ -479,15 +481,22 @@ def cases(draw, n_steps):
 class Tally:
     """Counts of the soak: drawn, refused at load, run, steps, failures by first word."""
 
-    def __init__(self):
+    def __init__(self, progress_every=0):
         self.drawn = self.refused = self.run = self.steps = 0
         self.failures = {}
         self.examples = {}
         self.raws = {}
+        self.cases = []
+        self.progress_every = progress_every
+        self.t0 = time.perf_counter()
 
     def one(self, case):
         raw, cycle, rate = case
         self.drawn += 1
+        if self.progress_every and self.drawn % self.progress_every == 0:
+            print(f'  {self.drawn} drawn, {self.refused} refused, {self.run} ran, '
+                  f'{sum(self.failures.values())} failed, {self.steps:,} steps, '
+                  f'{time.perf_counter() - self.t0:.0f} s', flush=True)
         try:
             c = build(raw)
         except P.ParameterError:
@@ -502,12 +511,14 @@ class Tally:
             self.failures[key] = self.failures.get(key, 0) + 1
             self.examples.setdefault(key, f'{exc} | {describe(raw)}')
             self.raws.setdefault(key, (raw, cycle, rate))
+            self.cases.append((str(exc), raw, cycle, rate))
 
 
-def soak(n_configs, n_steps, seed=0):
-    """The big run: ``n_configs`` drawn configs of ``n_steps`` steps each."""
+def soak(n_configs, n_steps, seed=0, progress_every=0):
+    """The big run: ``n_configs`` drawn configs of ``n_steps`` steps each (a progress line
+    every ``progress_every`` configs)."""
     from hypothesis import given
-    tally = Tally()
+    tally = Tally(progress_every)
 
     @settings(max_examples=n_configs, derandomize=seed == 0, **FUZZ_SETTINGS)
     @given(cases(n_steps))
@@ -522,10 +533,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description='Kernel fuzz soak (issue 14 item 4)')
     ap.add_argument('--configs', type=int, default=2500)
     ap.add_argument('--steps', type=int, default=5000, help='physics steps per config')
+    ap.add_argument('--progress', type=int, default=250,
+                    help='a progress line every N configs (0: none)')
+    ap.add_argument('--save', metavar='FILE',
+                    help='pickle every failing case (message, config dict, cycle, rate) to '
+                         'FILE, to re-run with check_run(build(raw), cycle, rate)')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        tally = soak(args.configs, args.steps)
+        tally = soak(args.configs, args.steps, progress_every=args.progress)
     except Exception:
         traceback.print_exc()
         return 1
@@ -535,6 +551,11 @@ def main(argv=None):
           f'{tally.steps:,} physics steps in {dt:.0f} s')
     for key, count in sorted(tally.failures.items(), key=lambda kv: -kv[1]):
         print(f'  {count:5d} x {tally.examples[key]}')
+    if args.save and tally.failures:
+        os.makedirs(os.path.dirname(os.path.abspath(args.save)), exist_ok=True)
+        with open(args.save, 'wb') as stream:
+            pickle.dump(tally.cases, stream)
+        print(f'  {len(tally.cases)} failing cases saved to {args.save}')
     return 1 if tally.failures else 0
 
 
