@@ -1,3 +1,4 @@
+import compileall
 import os
 from glob import glob
 import subprocess
@@ -11,8 +12,9 @@ AOT_TIMEOUT_S = 3600
 
 
 class BuildPyWithKernel(build_py):
-    """build_py, then the kernel's ahead-of-time compiled entries into the built package
-    (vehicle_longdyn/physics/aot_build.py; skipped when up to date or VEHICLE_LONGDYN_AOT=0).
+    """build_py, the package's bytecode, then the kernel's ahead-of-time compiled entries into
+    the built package (vehicle_longdyn/physics/aot_build.py; skipped when up to date or
+    VEHICLE_LONGDYN_AOT=0).
 
     A failure (no C compiler, no numba) is one line and not an error: without the module the
     package compiles with numba's JIT on first use, as it always did.
@@ -20,6 +22,9 @@ class BuildPyWithKernel(build_py):
 
     def run(self):
         super().run()
+        # the bytecode, as install_lib writes it by default, also where PYTHONDONTWRITEBYTECODE
+        # turned that off: without it every process compiles the package's sources again
+        compileall.compile_dir(os.path.join(self.build_lib, PACKAGE), quiet=1)
         if os.environ.get('VEHICLE_LONGDYN_AOT', '1') == '0':
             print('aot_build: skipped (VEHICLE_LONGDYN_AOT=0)')
             return

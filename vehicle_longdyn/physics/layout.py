@@ -170,15 +170,17 @@ class Layout:
     def __init__(self, what: str):
         self.what = what
         self._names = []
+        self._taken = set()      # the same names: a block of 1024 checked in O(1) each
 
     def allocate(self, owner: str, *names: str):
         """Reserve one slot per name for ``owner``; return the index (one name) or indices."""
         start = len(self._names)
         for name in names:
             full = f'{owner}.{name}'
-            if full in self._names:
+            if full in self._taken:
                 raise ValueError(f'{self.what} slot {full!r} is allocated twice')
             self._names.append(full)
+            self._taken.add(full)
         indices = tuple(range(start, start + len(names)))
         return indices[0] if len(indices) == 1 else indices
 
