@@ -11,7 +11,7 @@ UDDS and HWFET cycle resources:
 * FASTSim's ``SimDrive.walk()`` (construction excluded), this package's
   ``vehicle_longdyn.drive_cycle(config, cycle)`` as a user calls it (the public API, compiled
   path: the driver model closed loop on the simulator, the result rows at the output rate;
-  no physics rate given, so steps of up to 20 ms refined to 1 kHz at events) and the same at
+  no physics rate given, so steps of up to 100 ms refined to 1 kHz at events) and the same at
   the fixed 1 kHz reference are timed alternately, A B C A B C, median of ``--repeat``
   (>= 7) each; the mass is perturbed by a few ppm on every call and each result is checked to
   move, so nothing can be cached between calls; the accuracy criteria of issue 13 (trace RMS,
@@ -565,7 +565,7 @@ def main(argv=None):
               f'physics {params.physics_rate_hz:g} Hz): energies only, no timing')
     else:
         print(f'FASTSim {fastsim.__version__} walk() vs vehicle_longdyn.drive_cycle(config, '
-              f'cycle) (driver 10 Hz; no physics rate: steps up to 20 ms refined to 1 kHz at '
+              f'cycle) (driver 10 Hz; no physics rate: steps up to 100 ms refined to 1 kHz at '
               f'events) and at a fixed {params.physics_rate_hz:g} Hz; median of {args.repeat}, '
               f'alternating; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
         print(f'{"vehicle":<8}{"cycle":<7}{"FASTSim ms":>11}{"package ms":>11}{"ratio":>8}'

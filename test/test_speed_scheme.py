@@ -2,7 +2,7 @@
 
 * the compiled loop writes the rows that replaying its pedals gives (fixed steps, to the bit),
   and the per-period ``Driver.control`` (what the cruise node calls) drives the same pedals;
-* without an explicit physics rate, ``drive_cycle`` / ``simulate`` take steps of up to 20 ms
+* without an explicit physics rate, ``drive_cycle`` / ``simulate`` take steps of up to 100 ms
   refined to 1 kHz at events: the issue's accuracy criteria against the fixed 1 kHz run
   (trace RMS +-0.01 km/h, positive tractive energy +-0.1 %, shift times +-10 ms, peak slip
   within 5 % at a full-throttle launch and a full brake stop on mu = 0.3) on UDDS and HWFET
@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import vehicle_longdyn as vl
+from vehicle_longdyn.api import DEFAULT_MAX_STEP_S
 from vehicle_longdyn.driver import Driver, DriverParams
 from vehicle_longdyn.io.cycles import load_speed_cycle
 from vehicle_longdyn.physics.model import constant_inputs, simulate, Simulator
@@ -27,8 +28,8 @@ from vehicle_longdyn.physics.model import constant_inputs, simulate, Simulator
 KMH = 3.6
 DATA = pathlib.Path(__file__).resolve().parent / 'data'
 #: kernel steps per simulated second the scheme may take on a drive cycle (fixed: 1000;
-#: steps of at most 10 ms: >= 100; measured 52-56 on UDDS, 49-51 on HWFET)
-MAX_STEPS_PER_S = 70.0
+#: steps of at most 10 ms: >= 100; measured 19-29 on UDDS, 16-17 on HWFET)
+MAX_STEPS_PER_S = 40.0
 
 
 def _config(name):
@@ -136,7 +137,7 @@ def test_no_slip_event_is_missed_on_low_friction(sedan, case):
         cfg = vl.config_from_flat({'initial.speed': 25.0, 'initial.gear': 0}, base=cfg)
         cycle = constant_inputs(12.0, brake=1.0, gear=0)
     peak_fixed, fixed = _peak_slip(cfg, cycle, 0.0)
-    peak_refined, refined = _peak_slip(cfg, cycle, 0.01)
+    peak_refined, refined = _peak_slip(cfg, cycle, DEFAULT_MAX_STEP_S)
     assert peak_fixed > 0.05                       # a real slip event
     assert peak_refined == pytest.approx(peak_fixed, rel=0.05)
     assert refined.speed_m_per_s[-1] == pytest.approx(fixed.speed_m_per_s[-1], abs=0.01)
@@ -150,7 +151,7 @@ def test_a_stop_is_located_at_the_fixed_run_s_step(sedan):
     cycle = constant_inputs(16.0, brake=1.0, gear=0)
     fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0)
     refined = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=1000.0,
-                       max_step_s=0.02)
+                       max_step_s=DEFAULT_MAX_STEP_S)
     t_fixed = fixed.time_s[np.argmax(fixed.speed_m_per_s == 0.0)]
     t_refined = refined.time_s[np.argmax(refined.speed_m_per_s == 0.0)]
     # mu g (1 - ...) ~ 2.9 m/s^2 with the load transfer: about 8.6 s; at rest at the end
@@ -181,7 +182,7 @@ def test_long_steps_converge_to_the_fixed_run_at_first_order(sedan):
 
 
 def test_a_bad_max_step_is_one_line(sedan):
-    for bad in (0.021, 0.03, 0.0015, -0.001, float('nan')):
+    for bad in (0.101, 0.2, 0.0015, -0.001, float('nan')):
         with pytest.raises(ValueError, match=r'max_step_s = .* is invalid: allowed 0'):
             DriverParams(max_step_s=bad)
         with pytest.raises(ValueError, match=r'max_step_s = .* is invalid: allowed 0'):

@@ -30,7 +30,7 @@ __all__ = ['load_config', 'config_from_flat', 'simulate', 'drive_cycle', 'CycleR
 
 PathLike = Union[str, os.PathLike]
 REFERENCE_HZ = 1000.0         # drive_cycle without a physics rate: refined steps at this rate
-DEFAULT_MAX_STEP_S = 0.02    # ... and macro steps up to this long
+DEFAULT_MAX_STEP_S = 0.1    # ... and macro steps up to this long
 
 
 def _shipped_configs():
@@ -109,7 +109,7 @@ def simulate(config, inputs, physics_rate_hz: Optional[float] = None, *,
         :func:`drive_cycle`; or a mapping of arrays ``time_s`` (required), ``throttle``,
         ``brake``, ``gear``, ``road_grade`` (missing ones are 0). Inputs are held between
         samples.
-    physics_rate_hz : fixed physics step rate, Hz. Not given: steps of up to 20 ms refined
+    physics_rate_hz : fixed physics step rate, Hz. Not given: steps of up to 100 ms refined
         to 1 kHz at every launch, shift, lock-up, stop and slip event (as :func:`drive_cycle`).
     output_rate_hz : output sample rate, a whole divisor of ``physics_rate_hz``
         (default: the sim node's default ``rate_hz``, 100 Hz).
@@ -181,7 +181,7 @@ def drive_cycle(config, cycle, *, physics_rate_hz: Optional[float] = None,
     cycle : a shipped speed cycle (``'wltc_class3b'``, ``'nedc'``, ``'udds'``, ``'hwfet'``,
         ``'us06'``), a CSV file ``time_s,speed_m_per_s``, ``(time_s, speed_m_per_s)`` arrays,
         or a mapping with those two keys.
-    physics_rate_hz : the simulator's fixed step rate, Hz. Not given: steps of up to 20 ms,
+    physics_rate_hz : the simulator's fixed step rate, Hz. Not given: steps of up to 100 ms,
         refined to 1 kHz at every launch, shift, lock-up, stop and slip event (the same
         results as fixed 1 kHz steps within the tolerances of ``docs/model.md``, several times
         faster; ``DriverParams.max_step_s``).

@@ -96,7 +96,7 @@ class DriverParams:
     upshift_look_ahead_s : horizon of the target a voluntary upshift must be able to follow, s.
     max_step_s : 0 (default) steps the physics at ``physics_rate_hz``, fixed (what the sim
         node computes); > 0 lets it take error-controlled steps of up to this long, a whole
-        number of physics steps and at most 20 ms, refined to ``physics_rate_hz`` at every
+        number of physics steps and at most 100 ms, refined to ``physics_rate_hz`` at every
         launch, shift, lock-up, stop and slip event (:mod:`vehicle_longdyn.physics.stepper`).
     """
 

@@ -220,7 +220,7 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     The run lasts until the last input sample (or ``duration_s``); outputs are sampled every
     ``physics_rate_hz / output_rate_hz`` steps (a whole number), starting with t = 0.
     ``max_step_s`` 0 steps at ``physics_rate_hz``, fixed; > 0 (a whole number of physics
-    steps, at most 20 ms) takes error-controlled steps refined to ``physics_rate_hz`` at
+    steps, at most 100 ms) takes error-controlled steps refined to ``physics_rate_hz`` at
     every event (:mod:`~vehicle_longdyn.physics.stepper`).
     """
     physics_rate_hz = check_physics_rate(physics_rate_hz)

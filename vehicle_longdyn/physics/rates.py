@@ -39,13 +39,14 @@ def check_physics_rate(rate_hz, name: str = 'physics_rate_hz') -> float:
     return float(rate_hz)
 
 
-#: the longest error-controlled step (``max_step_s``): a macro step of the offline scheme
-#: (:mod:`~vehicle_longdyn.physics.stepper`) is accepted only where nothing switches and the
-#: tyres stay near-linear; at this length the scheme meets issue 13's accuracy criteria
-#: against the fixed 1 kHz run on every vehicle and cycle of ``test/test_speed_scheme.py``
-#: (40 and 50 ms steps did not: +0.11 to +0.13 % positive tractive energy on UDDS, the low
-#: gears' driveline oscillation)
-MAX_STEP_S = 0.02
+#: the longest error-controlled step (``max_step_s``, the driver's control period): a macro
+#: step of the offline scheme (:mod:`~vehicle_longdyn.physics.stepper`) is accepted only where
+#: nothing switches, the tyres stay near-linear and its local error estimate is within
+#: ``stepper.SPEED_TOL``; so the scheme meets issue 13's accuracy criteria against the fixed
+#: 1 kHz run on every vehicle and cycle of ``test/test_speed_scheme.py`` (without the error
+#: estimate, 40-50 ms steps did not: +0.11 to +0.13 % positive tractive energy on UDDS, the
+#: low gears' driveline oscillation after each pedal change)
+MAX_STEP_S = 0.1
 
 
 def coarse_steps(max_step_s, physics_rate_hz: float) -> int:

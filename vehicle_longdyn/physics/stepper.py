@@ -13,8 +13,10 @@ whenever the count is a multiple of ``out_every``, exactly as
   step is taken from a checkpoint and accepted only if nothing switched and the tyres stayed
   in their near-linear range over it (:func:`_smooth`): same gear, shift target, clutch and
   standstill state, no wheel locking or unlocking, no stop, the engine below its rev
-  limiter, both tyres' slips below ``SLIP_SMOOTH``, and nothing the gear logic would switch
-  at the next step (:func:`_pending`: a gear threshold or the launch speed crossed).
+  limiter, both tyres' slips below ``SLIP_SMOOTH`` and changed by at most ``SLIP_STEP``,
+  nothing the gear logic would switch at the next step (:func:`_pending`: a gear threshold
+  or the launch speed crossed), and the local error estimate of the speed (half the step
+  times the change of the acceleration over it) at most ``SPEED_TOL``.
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step, so launches, shifts, lock-up, stops and slip
   events happen at the fine step where the reference puts them (a shift's engagement, a
@@ -42,6 +44,11 @@ assert _HISTORY_END - _HISTORY_START == 2 * AC.DELAY_CAPACITY
 SLIP_SMOOTH = 0.02
 #: largest change of a slip over one macro step (a transient after a pedal change)
 SLIP_STEP = 0.002
+#: largest local error estimate of a macro step's speed, m/s: half the step times the change
+#: of the body's acceleration over it (the implicit Euler step against the trapezoidal rule);
+#: it keeps the steps short while a pedal change's transient or the driveline's oscillation
+#: after it lasts, long where the acceleration is steady
+SPEED_TOL = 3e-4
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
 #: then the counts of accepted macro steps, rejected macro steps and fine steps
@@ -184,7 +191,8 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
             _copy(s, work)
             K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
             s[ST.NSTEP] = done + m
-            if _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd):
+            if _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd) \
+                    and 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL]) <= SPEED_TOL:
                 n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
                 left -= m
                 ctl[CTL_MACRO] += 1.0
