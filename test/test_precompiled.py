@@ -226,6 +226,26 @@ def test_a_batch_on_threads_runs_on_numba_which_releases_the_gil(built):
     assert proc.stdout.split() == ['ahead-of-time', 'numba', 'True']
 
 
+def test_an_entry_called_from_another_thread_runs_on_numba(built):
+    code = textwrap.dedent(f"""
+        import sys, threading
+        import vehicle_longdyn as vl
+        from vehicle_longdyn.physics import layout
+        config = vl.load_config({str(CONFIG / 'sedan.yaml')!r})
+        cycle = vl.PedalCycle(time_s=[0.0, 2.0], throttle=[0.5, 0.5], brake=[0.0, 0.0],
+                              gear=[1, 1], road_grade=[0.0, 0.0])
+        results = []
+        worker = threading.Thread(target=lambda: results.append(
+            vl.simulate(config, cycle, physics_rate_hz=1000.0)))
+        worker.start()
+        worker.join()
+        print('numba' in sys.modules, layout.compiled_by(), len(results[0]))
+    """)
+    proc = _python(built, ['-c', code])
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ['True', 'numba', '201']
+
+
 def test_without_a_c_compiler_nothing_is_built_and_the_reason_is_one_line(tmp_path):
     root = _copy_package(tmp_path)
     physics = root / 'vehicle_longdyn' / 'physics'

@@ -88,8 +88,9 @@ def _compile(fn, nrt):
 
 class Deferred:
     """A compiled function of a process that has the ahead-of-time compiled entries
-    (:mod:`~vehicle_longdyn.physics.precompiled`): an entry they cover runs there, with
-    arguments of exactly its signature; anything else first compiles every function with
+    (:mod:`~vehicle_longdyn.physics.precompiled`): an entry they cover runs there, called from
+    the main thread with arguments of exactly its signature; anything else (another thread:
+    the entries hold the GIL, numba's code releases it) first compiles every function with
     numba (:func:`materialize`), which then replaces this object in the package's modules."""
 
     def __init__(self, fn, nrt):
@@ -100,7 +101,9 @@ class Deferred:
         self.entry = precompiled.entry_of(fn.__module__, fn.__name__)
 
     def __call__(self, *args, **kwargs):
-        if self.entry is not None and not kwargs and not _STATE['materialized']:
+        # the entries hold the GIL: another thread than the main one gets numba's code
+        if self.entry is not None and not kwargs and not _STATE['materialized'] \
+                and threading.current_thread() is threading.main_thread():
             function = precompiled_function(self.entry)
             if function is not None and precompiled.arguments_match(self.entry, args):
                 return function(*args)
