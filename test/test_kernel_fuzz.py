@@ -169,3 +169,70 @@ def test_ci_slice_of_random_configs_runs_clean():
           f'{tally.run} ran clean, {tally.steps} steps, failures {tally.failures}')
     assert not tally.failures, tally.examples
     assert tally.run >= 10
+
+
+# ---- dry friction at a zero crossing (the soak's fuzz: "speed above the power bound") --------
+def _crossing_car(tyre, f0, gravity=30.0, v0=0.1):
+    """The sedan in neutral at ``v0`` forward, no pedals: only gravity, the road load and the
+    tyres act (30 m/s^2 so that one 10 ms step turns it round faster than the stop's 0.05 m/s
+    band: the fuzz found it at any gravity with a slower physics step or a bigger push)."""
+    c = load_config('sedan')
+    return dataclasses.replace(
+        c, rolling_resistance=dataclasses.replace(c.rolling_resistance, f0=f0, f1_s_per_m=0.0),
+        environment=dataclasses.replace(c.environment, gravity_m_per_s2=gravity),
+        tyre=dataclasses.replace(c.tyre, model=tyre),
+        initial=dataclasses.replace(c.initial, speed_m_per_s=v0, gear=0))
+
+
+def _rolled_back_m_per_s(c, grade, coulomb_n, dt=0.01):
+    """By hand: the speed after one step of a car at v0 up a grade under a dry friction of
+    ``coulomb_n`` (against the motion: against v0 up to the stop, then against rolling back;
+    or holding it). m_eq = m + (J_front + J_rear + J_output i_f^2) / r^2 in neutral."""
+    m, r = c.vehicle.mass_kg, c.vehicle.wheel_radius_m
+    m_eq = m + (c.wheels.front_axle_inertia_kg_m2 + c.wheels.rear_axle_inertia_kg_m2
+                + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2) / r ** 2
+    f_grade = m * c.environment.gravity_m_per_s2 * grade / math.sqrt(1.0 + grade * grade)
+    if f_grade <= coulomb_n:
+        return 0.0
+    t_stop = c.initial.speed_m_per_s * m_eq / (f_grade + coulomb_n)
+    return -(f_grade - coulomb_n) / m_eq * (dt - t_stop)
+
+
+@pytest.mark.parametrize('tyre', ['rigid', 'magic_formula', 'brush'])
+def test_rolling_resistance_turns_with_the_car_at_a_crossing(tyre):
+    """Up a 100 % grade with f0 0.5: the static rolling resistance A = f0 m g cos(theta) acts
+    against v0 up to the stop and against the roll-back after it (it pushed the car back with
+    the sign of v0 for the whole step: -0.209 m/s instead of -0.0696 m/s)."""
+    c = _crossing_car(tyre, 0.5)
+    a = 0.5 * c.vehicle.mass_kg * 30.0 / math.sqrt(2.0)
+    want = _rolled_back_m_per_s(c, 1.0, a)
+    assert want < -0.05                          # beyond the stop band: the case at issue
+    sim = Simulator(c, 100.0)
+    sim.advance(1, 0.0, 0.0, 0, 1.0)
+    rel = 1e-6 if tyre == 'rigid' else 1e-3      # slip tyres: wheels a little off r w = v
+    assert sim.state.speed_m_per_s == pytest.approx(want, rel=rel)
+
+
+@pytest.mark.parametrize('tyre', ['rigid', 'magic_formula', 'brush'])
+def test_rolling_resistance_that_can_hold_the_car_stops_it_at_the_crossing(tyre):
+    """Up a 30 % grade with f0 0.5 the static rolling resistance (0.48 m g) holds against
+    gravity (0.29 m g): the car stops and stays (it was turned round at -0.123 m/s)."""
+    c = _crossing_car(tyre, 0.5)
+    assert _rolled_back_m_per_s(c, 0.3, 0.5 * c.vehicle.mass_kg * 30.0 / math.sqrt(1.09)) == 0.0
+    sim = Simulator(c, 100.0)
+    for _ in range(20):
+        sim.advance(1, 0.0, 0.0, 0, 0.3)
+        assert sim.state.speed_m_per_s == 0.0
+
+
+def test_the_brakes_turn_with_the_car_at_a_crossing():
+    """Rigid tyre, f0 0: half brake pedal (3500 N m at the wheels) is too weak to hold the car
+    on a 100 % grade at 30 m/s^2: it acts against v0 to the stop, then against the roll-back
+    (it pushed the car back for the whole step)."""
+    c = _crossing_car('rigid', 0.0)
+    brake_n = 0.5 * c.brakes.max_torque_nm / c.vehicle.wheel_radius_m
+    want = _rolled_back_m_per_s(c, 1.0, brake_n)
+    assert want < -0.05
+    sim = Simulator(c, 100.0)
+    sim.advance(1, 0.0, 0.5, 0, 1.0)
+    assert sim.state.speed_m_per_s == pytest.approx(want, rel=1e-6)

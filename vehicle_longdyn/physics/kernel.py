@@ -55,7 +55,7 @@ from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed, finish_engine, gear_logic, gear_ratio
 from vehicle_longdyn.physics.layout import guard_cache, jit, JIT_ENABLED  # noqa: F401
-from vehicle_longdyn.physics.rigid_step import rigid_step
+from vehicle_longdyn.physics.rigid_step import rigid_step, V_CAUGHT
 from vehicle_longdyn.physics.slip_step import slip_step
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import full_load_torque, LIMITER_START  # noqa: F401
@@ -212,7 +212,7 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     r_wr = abs(s[ST.WR]) * r
     crossed = v != 0.0 and v1 * v < 0.0
     creeping = abs(v1) < V_STOP and abs(v1) < abs(v) and r_wf < V_STOP and r_wr < V_STOP
-    if (crossed or creeping) and r_wf < 0.05 and r_wr < 0.05:
+    if (crossed or creeping) and r_wf < V_CAUGHT and r_wr < V_CAUGHT:
         if crossed:
             # it stops inside the step: travel only up to the zero crossing (the step's
             # mid-point distance would run backwards past it)

@@ -7,12 +7,41 @@ helpers the slip step uses as well.
 """
 
 from vehicle_longdyn.physics import driveline as DL
+from vehicle_longdyn.physics import road_load as RL
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed
 from vehicle_longdyn.physics.layout import jit
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import source_torque
+
+# m/s: a step that turns the car round and ends with every wheel's surface speed below this
+# comes to rest (the kernel's stop); one that ends faster goes on in the new direction, with
+# the dry friction against it after the zero crossing (:func:`rolling_static_part`)
+V_CAUGHT = 0.05
+
+
+@jit
+def rolling_static_part(p, v, f_rr):
+    """The speed-independent (dry-friction) part ``A cos(theta) sgn(v)`` of the rolling
+    resistance ``f_rr = (A + B |v|) cos(theta) sgn(v)`` at speed ``v``.
+
+    Dry friction reverses with the motion: in a step that turns the car round it acts against
+    ``v`` until the zero crossing and against the new direction after it. Taken with the sign
+    of ``v`` for the whole step (explicitly), it pushed the car back: a car on a 100 % grade
+    with ``f0`` 0.5 rolled back at -0.091 m/s after one 10 ms step instead of -0.031 m/s.
+    """
+    a = p[RL.A_N]
+    total = a + p[RL.B_N_S_PER_M] * abs(v)
+    return f_rr * (a / total) if total > 0.0 else 0.0
+
+
+@jit
+def crossing_fraction(v, dv):
+    """The signed mean of a dry friction over a step that crosses zero speed, per unit
+    capacity and with the sign of ``v``: ``2 tau - 1``, ``tau = -v / dv`` the fraction of the
+    step before the crossing (under the forces before it, constant over the step)."""
+    return 2.0 * (-v / dv) - 1.0
 
 
 @jit
@@ -130,6 +159,25 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
             abs(f_drive - f_res) <= f_brake_cap:
         dv = -v                     # the brake stops the car exactly
         f_brake = f_drive - f_res + m_eff * v / dt
+    elif v != 0.0 and (v + dv) * v < 0.0 and abs(v + dv) >= V_CAUGHT and \
+            f_brake_cap + abs(f_rr) > 0.0:
+        # turned round and not caught by the stop: the dry friction (brakes, driveline drag,
+        # absorbing source, the rolling resistance's static part A) holds the car at the
+        # crossing if it can, else acts against the new direction after it (its mean over
+        # the step; exact for this one degree of freedom)
+        a_rr = rolling_static_part(p, v, f_rr)
+        cap = f_brake_cap + abs(a_rr)
+        push = f_drive - (f_res - a_rr)          # the net force at rest, dry friction apart
+        if abs(push) <= cap:
+            f_dry = push + m_eff * v / dt
+            dv = -v
+        else:
+            f_dry = cap * (1.0 if v > 0.0 else -1.0) * crossing_fraction(v, dv)
+            dv = dt * (push - f_dry) / m_eff
+        f_brake = f_dry * (f_brake_cap / cap)
+        a_new = f_dry - f_brake
+        f_rr += a_new - a_rr
+        f_res += a_new - a_rr
     v1 = v + dv
     v_mid = 0.5 * (v + v1)
     w_mid = v_mid / r

@@ -17,8 +17,9 @@ from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.layout import jit
-from vehicle_longdyn.physics.rigid_step import (book_road_and_source, dry_and_viscous,
-                                                dry_share, engaged_drag)
+from vehicle_longdyn.physics.rigid_step import (book_road_and_source, crossing_fraction,
+                                                dry_and_viscous, dry_share, engaged_drag,
+                                                rolling_static_part, V_CAUGHT)
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import source_torque
 from vehicle_longdyn.physics.tyres import common as TC
@@ -258,6 +259,24 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
         dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
             m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
             g1_f0, g1_kw, g1_kv, b_d, b_o)
+    if v != 0.0 and (v + dv) * v < 0.0 and \
+            max(abs(r * (w0 + dw0)), abs(r * (w1 + dw1))) >= V_CAUGHT:
+        # turned round and not caught by the stop: the rolling resistance's static part
+        # (dry friction on the body) acts against the new direction after the crossing, its
+        # mean over the step; if that no longer turns the car, it holds the body at the
+        # crossing (dv affine in the resistance: interpolated to v + dv = 0)
+        a_rr = rolling_static_part(p, v, f_rr)
+        if a_rr != 0.0:
+            f_mean = f_res - a_rr + a_rr * crossing_fraction(v, dv)
+            c = _solve_driven(m, r, dt, tw, drag_d, drag_k, f_mean, awd, w0, w1, j0, j1,
+                              g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+            if (v + c[0]) * v >= 0.0 and c[0] != dv:
+                f_mean = f_res + (f_mean - f_res) * ((-v - dv) / (c[0] - dv))
+                c = _solve_driven(m, r, dt, tw, drag_d, drag_k, f_mean, awd, w0, w1, j0, j1,
+                                  g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+            dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = c
+            f_rr += f_mean - f_res
+            f_res = f_mean
     w_lim = p[SC.MAX_SPEED]
     if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and n * (w0 + dw0) > w_lim:
         # implicit rev limiter: the fuel cut (closed-throttle torque) or, if that already
