@@ -8,7 +8,9 @@ executable, started with ``config/sedan.yaml`` in its own ROS domain (localhost 
    percentage of one core.
 2. Latency from a throttle step (published) to the first changed ``tractive_force`` (received).
 3. The highest real-time factor with ``publish_clock: true`` at 100 Hz publishing
-   (``real_time_factor: 0``, as fast as possible).
+   (``real_time_factor: 0``, as fast as possible), with only ``/clock`` subscribed, and again
+   with ``/speed`` and ``/odom`` subscribed too (what a controller listens to); sim seconds
+   per CPU second of the sim too, the figure a shared machine does not halve.
 
 4. Figure 1 again with the plant a controller is tuned against (issue 11): every sensor model
    on (noise, bias, quantisation, latency; :data:`PLANT`) and the engine and brake actuator
@@ -21,7 +23,7 @@ executable, started with ``config/sedan.yaml`` in its own ROS domain (localhost 
 Run: ``source install/setup.bash; python benchmarks/bench_node.py [--window 30]``.
 Goals (issue 3, and issue 11 with sensors and actuators on; issue 14 under the flood): rate
 within 1 % of nominal, p99 gap < 1.5x nominal at 100 Hz, CPU < 15 % at 100 Hz, latency <= 2
-publish periods, >= 20x real time with publish_clock.
+publish periods, >= 200x real time with publish_clock at real_time_factor 0 (issue 13).
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ class Bench:
         self.node = Node('bench_probe', context=self.context)
         self.executor.add_node(self.node)
         self.count = 0
+        self.clock_reliable = False
 
     def close(self):
         self.executor.remove_node(self.node)
@@ -238,22 +241,45 @@ class Bench:
               f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
               f'max {lat.max():.2f} ms = {lat.max() / 10.0:.2f} publish periods')
 
-    def real_time_factor(self, window_s):
+    def real_time_factor(self, window_s, listen=()):
+        """Figure 3: sim time per wall second at ``real_time_factor: 0``; ``listen``: output
+        topics subscribed besides /clock (an output nobody subscribes to is not published)."""
+        from nav_msgs.msg import Odometry
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64
         proc = self.start_sim(rate_hz=100.0, publish_clock=True, real_time_factor=0.0)
         clocks = []
-        sub = self.node.create_subscription(
-            Clock, '/clock',
-            lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9), 10)
-        self.spin_until(lambda: len(clocks) > 10, 120.0)
+        # /clock as a node on use_sim_time subscribes it (rclpy's and rclcpp's TimeSource:
+        # best effort, depth 1); --clock-reliable: reliable, depth 10
+        qos = 10 if self.clock_reliable else QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        subs = [self.node.create_subscription(
+            Clock, '/clock', lambda m: clocks.append(m.clock.sec + m.clock.nanosec * 1e-9),
+            qos)]
+        received = {topic: [0] for topic in listen}
+        for topic in listen:
+            msg_type = Odometry if topic == 'odom' else Float64
+            subs.append(self.node.create_subscription(
+                msg_type, '/' + topic,
+                lambda m, n=received[topic]: n.__setitem__(0, n[0] + 1), 10))
+        self.spin_until(lambda: len(clocks) > 10 and all(n[0] for n in received.values()),
+                        120.0)
         self.spin_for(2.0)
         s0, cpu0, t0 = clocks[-1], cpu_seconds(proc.pid), time.monotonic()
         self.spin_for(window_s)
         s1, cpu1, t1 = clocks[-1], cpu_seconds(proc.pid), time.monotonic()
-        self.stop(proc, [sub])
-        print(f'  publish_clock, real_time_factor 0, 100 Hz publishing: {s1 - s0:.1f} s of sim '
-              f'time in {t1 - t0:.1f} s = {(s1 - s0) / (t1 - t0):.1f}x real time '
-              f'(sim CPU {100 * (cpu1 - cpu0) / (t1 - t0):.0f} % of one core)')
+        self.stop(proc, subs)
+        cpu = cpu1 - cpu0
+        print('  publish_clock, real_time_factor 0, 100 Hz publishing'
+              + (f', /{" /".join(listen)} subscribed too' if listen else ', only /clock '
+                 'subscribed') + (' (/clock reliable, depth 10)' if self.clock_reliable else
+                                  ' (/clock best effort, depth 1, as use_sim_time does)')
+              + f': {s1 - s0:.1f} s of sim time in {t1 - t0:.1f} s = '
+              f'{(s1 - s0) / (t1 - t0):.1f}x real time (sim CPU {100 * cpu / (t1 - t0):.0f} % '
+              f'of one core: {(s1 - s0) / max(cpu, 1e-9):.0f} s of sim time per CPU second, '
+              f'{1e6 * cpu / ((s1 - s0) * 100.0):.1f} us per tick; load '
+              f'{os.getloadavg()[0]:.1f})')
 
 
 def main(argv=None):
@@ -263,10 +289,14 @@ def main(argv=None):
                         help='figure 6: messages/s on each input (0: no flood figure)')
     parser.add_argument('--only', choices=('rate', 'latency', 'rtf', 'plant', 'cruise', 'flood'),
                         help='only these figures (1, 2, 3, 4, 5 or 6)')
+    parser.add_argument('--clock-reliable', action='store_true',
+                        help='figure 3: subscribe /clock reliable, depth 10 (default: as a '
+                             'node on use_sim_time does, best effort, depth 1)')
     args = parser.parse_args(argv)
     domain = claim_domain_id()
     workdir = tempfile.mkdtemp(prefix='bench_node_')
     bench = Bench(domain, workdir)
+    bench.clock_reliable = args.clock_reliable
     try:
         print(f'sim node benchmark ({args.window:g} s per figure, ROS_DOMAIN_ID {domain}, '
               f'{os.cpu_count()} CPUs)')
@@ -274,6 +304,7 @@ def main(argv=None):
         figures = [
             ('rate', lambda: bench.rate(100.0, w)), ('rate', lambda: bench.rate(1000.0, w)),
             ('latency', lambda: bench.latency(w)), ('rtf', lambda: bench.real_time_factor(w)),
+            ('rtf', lambda: bench.real_time_factor(w, listen=('speed', 'odom'))),
             ('plant', lambda: bench.rate(100.0, w, plant=True)),
             ('plant', lambda: bench.rate(1000.0, w, plant=True)),
             ('cruise', lambda: bench.rate(100.0, w, plant=True, cruise=True))]

@@ -200,7 +200,7 @@ def test_publish_clock_fast_mode_inputs_and_reset(ros):
     assert ros.spin_until(lambda: len(clock.messages) > 0, 30.0)
     ros.publish_until_matched(throttle, Float64(data=math.nan))
     ros.publish_until_matched(bad_gear, Int8(data=12))
-    # a burst runs 1 s of sim time (tick_clock.FAST_TICKS_PER_CALLBACK): wait for the outputs
+    # a burst runs tick_clock.FAST_BURST_S of wall time (seconds of sim time): wait for the outputs
     # of the ticks after the bad inputs to arrive too
     assert ros.spin_until(lambda: sim._sim.time_s > 1.0 and speed.last is not None
                           and gear.last is not None, 60.0)
@@ -264,3 +264,23 @@ def test_an_output_is_published_from_the_tick_after_its_subscriber_matched(ros):
     assert ros.spin_until(lambda: not joints.listened, 30.0)
     sim._run(Due(1))
     assert sim._ticks == 6 and len(got.messages) == 2
+
+
+def test_a_fast_burst_ends_at_its_wall_budget_and_runs_every_tick_once(ros):
+    sim = make_sim(ros, publish_clock=True, lockstep=True)
+    clock = ros.record(ClockMsg, '/clock', 10)
+    assert ros.spin_until(lambda: sim._pub_clock.listened, 30.0)
+    sim._run(Due(10 ** 9, budget_s=0.002))      # a billion ticks asked, 2 ms of wall allowed
+    ticks = sim._ticks
+    assert 1 <= ticks < 10 ** 9
+    sim._run(Due(3))                            # no budget: exactly the ticks asked
+    assert sim._ticks == ticks + 3
+
+    def stamp(m):
+        return m.clock.sec * 10 ** 9 + m.clock.nanosec
+    # /clock keeps the newest only (depth 1): what arrives is in order, the last is the last
+    assert ros.spin_until(lambda: clock.last is not None
+                          and stamp(clock.last) == (ticks + 3) * PERIOD_NS, 30.0)
+    stamps = [stamp(m) for m in clock.messages]
+    assert stamps == sorted(set(stamps)) and all(t % PERIOD_NS == 0 for t in stamps)
+    assert sim._sim.time_s == pytest.approx((ticks + 3) * 0.01, abs=1e-9)

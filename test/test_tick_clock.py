@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from vehicle_longdyn.nodes.tick_clock import (FAST_TICKS_PER_CALLBACK, MAX_BACKLOG_S,
-                                              MAX_CATCHUP_TICKS, TickClock)
+from vehicle_longdyn.nodes.tick_clock import (FAST_BURST_S, FAST_TICKS_PER_CALLBACK,
+                                              MAX_BACKLOG_S, MAX_CATCHUP_TICKS, TickClock)
 
 MS = 1_000_000
 
@@ -116,7 +116,9 @@ def test_pacing_that_cannot_keep_up_says_the_achieved_factor():
 def test_as_fast_as_possible_runs_bursts_and_a_new_factor_re_anchors():
     clock = TickClock(100.0, own_time=True, real_time_factor=0.0)
     assert clock.start_pacing(0.0, wall_ns=0) == 0.0
-    assert clock.on_wall(123).ticks == FAST_TICKS_PER_CALLBACK
+    due = clock.on_wall(123)
+    assert (due.ticks, due.budget_s) == (FAST_TICKS_PER_CALLBACK, FAST_BURST_S)
+    assert clock.on_wall(124).budget_s > 0.0 and FAST_TICKS_PER_CALLBACK >= 10_000
     run(clock, clock.on_wall(123))
     clock.start_pacing(1.0, wall_ns=50 * MS)
     assert clock.on_wall(55 * MS).ticks == 0 and clock.on_wall(60 * MS).ticks == 1

@@ -315,6 +315,13 @@ class SimNode(Node):
         if due.warning is not None:
             self._warn_throttled(*due.warning)
         self._behind = due.behind
+        if due.budget_s > 0.0:
+            deadline = time.perf_counter() + due.budget_s
+            for _ in range(due.ticks):
+                self._tick()
+                if time.perf_counter() >= deadline:
+                    break
+            return
         for _ in range(due.ticks):
             self._tick()
 

@@ -24,11 +24,14 @@ from vehicle_longdyn.interfaces import NS_PER_S
 
 MAX_CATCHUP_TICKS = 50          # ticks run in one callback at most when the timer ran late
 MAX_BACKLOG_S = 1.0             # a larger backlog (in clock time) re-anchors the tick grid
-# real_time_factor 0: ticks per callback (inputs, services and parameters are served between
-# bursts). A wake of the executor costs about what 3-4 ticks cost (the sim waits on ~50
-# entities): bursts of 100 ran 1.56x the sim seconds per CPU second of bursts of 10 (A B A B,
-# medians; 1 s of sim time per burst at 100 Hz, some 10-25 ms of wall time).
-FAST_TICKS_PER_CALLBACK = 100
+# real_time_factor 0: a callback runs ticks for FAST_BURST_S of wall time (at most
+# FAST_TICKS_PER_CALLBACK), then the executor serves inputs, services and parameters (the
+# inputs are taken at every tick anyway). A wake of the executor costs some 200-300 us of
+# CPU, ~20 ticks of the compiled tick (nodes/compiled_tick.py, ~11 us at load 10): bursts of
+# 100 ticks ran 13.0-14.3 us of CPU per tick, bursts of 1000 11.0-11.6 (in-process, A B A B).
+# The old count of 100 was ~1 s of sim time and 10-25 ms of wall time per burst.
+FAST_TICKS_PER_CALLBACK = 100_000
+FAST_BURST_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -37,7 +40,8 @@ class Due:
 
     ``warning`` is ``(key, text)`` for a throttled warning; ``initial`` asks for the initial
     state to be published (tick 0 on the first reading); ``jumped`` says the clock went back;
-    ``behind`` is the number of ticks still due after these (caught up on the next calls).
+    ``behind`` is the number of ticks still due after these (caught up on the next calls);
+    ``budget_s`` (> 0): stop after the tick that ends this much wall time after the first.
     """
 
     ticks: int = 0
@@ -45,6 +49,7 @@ class Due:
     initial: bool = False
     jumped: bool = False
     behind: int = 0
+    budget_s: float = 0.0
 
 
 class TickClock:
@@ -126,10 +131,11 @@ class TickClock:
         return 0.0 if real_time_factor == 0.0 else self.period_s / real_time_factor
 
     def on_wall(self, wall_ns: int) -> Due:
-        """A pacing callback (own time): at most one tick, or a burst when as fast as possible."""
+        """A pacing callback (own time): at most one tick, or a burst of :data:`FAST_BURST_S`
+        of wall time when as fast as possible."""
         rtf = self.real_time_factor
         if rtf == 0.0:
-            return Due(FAST_TICKS_PER_CALLBACK)
+            return Due(FAST_TICKS_PER_CALLBACK, budget_s=FAST_BURST_S)
         elapsed_s = (wall_ns - self._wall_anchor_ns) / NS_PER_S
         target = self._wall_anchor_tick + int(round(elapsed_s * rtf / self.period_s))
         if target <= self.ticks:
@@ -144,4 +150,5 @@ class TickClock:
         return Due(1)
 
 
-__all__ = ['TickClock', 'Due', 'MAX_CATCHUP_TICKS', 'MAX_BACKLOG_S', 'FAST_TICKS_PER_CALLBACK']
+__all__ = ['TickClock', 'Due', 'MAX_CATCHUP_TICKS', 'MAX_BACKLOG_S', 'FAST_TICKS_PER_CALLBACK',
+           'FAST_BURST_S']
