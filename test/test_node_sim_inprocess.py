@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import py_compile
+import time
 
 from nav_msgs.msg import Odometry
 import pytest
@@ -284,3 +285,20 @@ def test_a_fast_burst_ends_at_its_wall_budget_and_runs_every_tick_once(ros):
     stamps = [stamp(m) for m in clock.messages]
     assert stamps == sorted(set(stamps)) and all(t % PERIOD_NS == 0 for t in stamps)
     assert sim._sim.time_s == pytest.approx((ticks + 3) * 0.01, abs=1e-9)
+
+
+def test_a_lockstep_tick_reaches_a_subscriber_whose_match_event_is_still_queued(ros):
+    """A controller subscribes, then steps at once: the middleware has matched it, the matched
+    event is still waiting for the executor, and the step's tick must reach it all the same."""
+    sim = make_sim(ros, publish_clock=True, lockstep=True)
+    ros.spin_for(0.3)
+    got = ros.record(JointState, '/joint_states', 100)
+    publisher = sim._pub_joints.publisher
+    deadline = time.monotonic() + 30.0
+    while publisher.get_subscription_count() == 0:        # matched, no executor spun
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert not sim._pub_joints.listened                     # the event is not processed yet
+    sim._on_step_message(None)
+    assert ros.spin_until(lambda: len(got.messages) >= 1, 30.0)
+    assert stamp_ns(got.messages[0]) == PERIOD_NS

@@ -290,10 +290,12 @@ class SimNode(Node):
         self._run(self._clock_ticks.on_wall(self._wall_clock.now().nanoseconds))
 
     def _on_step_message(self, msg: Empty) -> None:
+        self._catch_subscribers()
         self._run(Due(1))
 
     def _on_step_service(self, request, response):
         """Lockstep: run one tick (its outputs are published before the answer)."""
+        self._catch_subscribers()
         self._run(Due(1))
         response.success = True
         response.message = (f'tick {self._ticks}: t = '
@@ -316,6 +318,7 @@ class SimNode(Node):
             self._warn_throttled(*due.warning)
         self._behind = due.behind
         if due.budget_s > 0.0:
+            self._catch_subscribers()
             deadline = time.perf_counter() + due.budget_s
             for _ in range(due.ticks):
                 self._tick()
@@ -324,6 +327,18 @@ class SimNode(Node):
             return
         for _ in range(due.ticks):
             self._tick()
+
+    def _catch_subscribers(self) -> None:
+        """Ask the middleware whether an output nobody listened to has a subscriber now.
+
+        The matched events that keep the counts arrive through the executor, which may run a
+        step request or a burst first: before a lockstep tick (a controller's subscriptions
+        matched just before its first step get that tick) and before a real_time_factor 0
+        burst (5 ms), the counts of the unlistened outputs are read directly (~1 us each).
+        """
+        for output in self._all_outputs:
+            if not output.listened:
+                output.refresh()
 
     # ------------------------------------------------------------------ stepping
     def _tick(self) -> None:
