@@ -5,6 +5,7 @@ Oracles are written out here by hand (the brush polynomial, the Magic Formula), 
 functions under test.
 """
 
+import cmath
 import math
 import pathlib
 
@@ -90,6 +91,44 @@ def _mf_by_hand(t, slip, fz_n, mu=1.0):
     x = 100.0 * slip
     phi = (1 - e) * x + e / b * math.atan(b * x)
     return d * math.sin(t.mf_c * math.atan(b * phi))
+
+
+def _mf_complex(t, slip, fz_n, mu=1.0):
+    """:func:`_mf_by_hand` in complex arithmetic, for the complex-step derivative."""
+    fz = fz_n / 1000.0
+    d = (t.mf_a1 * fz ** 2 + t.mf_a2 * fz) * mu
+    b = (t.mf_a3 * fz ** 2 + t.mf_a4 * fz) * math.exp(-t.mf_a5 * fz) / (t.mf_c * d)
+    e = t.mf_a6 * fz ** 2 + t.mf_a7 * fz + t.mf_a8
+    x = 100.0 * slip
+    phi = (1 - e) * x + e / b * cmath.atan(b * x)
+    return d * cmath.sin(t.mf_c * cmath.atan(b * phi))
+
+
+@pytest.mark.parametrize('flat', [
+    {},                                                     # the sedan's tyre
+    {'road.friction_scale': 0.3},                           # wet: D scaled, B = BCD / (C D)
+    {'tyre.mf_c': 1.3, 'tyre.mf_a8': -0.8, 'tyre.mf_a5': 0.0},   # E < 0, no exp fall-off
+    {'tyre.mf_c': 1.9, 'tyre.mf_a6': 0.0, 'tyre.mf_a7': 0.0, 'tyre.mf_a8': 0.9},
+])
+def test_magic_formula_force_and_slope_are_the_formula_by_hand(flat):
+    """The compiled Magic Formula (written with B phi = (1 - E) B X + E atan(B X) and
+    D C B = BCD, one division for the slope) against the textbook form by hand: the force
+    to 1e-12, the slope to the complex-step derivative of the by-hand force (exact to
+    rounding, no finite-difference error) at every slip sign, near zero, at and past the
+    peak, and loads from light to heavy."""
+    config = cfg(**flat)
+    p, _ = pack(config)
+    t = config.tyre
+    mu = config.road.friction_scale
+    h = 1e-30
+    for fz in (400.0, 1500.0, 3531.6, 6000.0, 9000.0):
+        scale = fz                  # forces are of order the load
+        for slip in (-1.0, -0.4, -0.11, -0.02, -1e-5, 0.0, 1e-7, 0.003, 0.05, 0.1, 0.35, 1.0):
+            f, k = tyres.tyre_force_slope(p, slip, fz)
+            assert f == pytest.approx(_mf_by_hand(t, slip, fz, mu), rel=1e-12,
+                                      abs=1e-12 * scale), (fz, slip)
+            k_ref = _mf_complex(t, complex(slip, h), fz, mu).imag / h
+            assert k == pytest.approx(k_ref, rel=1e-11, abs=1e-11 * 100.0 * scale), (fz, slip)
 
 
 @pytest.mark.parametrize('per_axle', [(2, 2), (2, 4), (1, 1)])

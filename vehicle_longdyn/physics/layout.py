@@ -64,24 +64,40 @@ def jit(fn):
     return _compile(fn, nrt=False)
 
 
+def jit_inline(fn):
+    """:func:`jit`, and inlined into every compiled caller (numba's ``inline='always'``).
+
+    For the small functions a step calls through a dispatch layer (the tyre models: the
+    kernel calls ``axle_force_slope`` -> ``tyre_force_slope`` -> the model's
+    ``force_slope``): each compiled call passes every array as seven machine words, returns
+    its tuple through memory and checks an error status, and LLVM would not inline them
+    itself; inlined, the tyre force is plain arithmetic inside the slip step (bench_physics
+    A/B 1.25x). Inlining grows the callers' code and compile time: keep it to small leaf
+    functions with few call sites (inlining the engine's torque too made the step slower).
+    Called from Python, an inlined function is an ordinary compiled function.
+    """
+    return _compile(fn, nrt=False, inline=True)
+
+
 def jit_alloc(fn):
     """:func:`jit` for a function that allocates arrays (numba's reference counting on)."""
     return _compile(fn, nrt=True)
 
 
-def _njit(fn, nrt):
-    compiled = numba.njit(cache=True, nogil=True, error_model='numpy', _nrt=nrt)(fn)
+def _njit(fn, nrt, inline=False):
+    compiled = numba.njit(cache=True, nogil=True, error_model='numpy', _nrt=nrt,
+                          inline='always' if inline else 'never')(fn)
     _COMPILED.append(compiled)
     return compiled
 
 
-def _compile(fn, nrt):
+def _compile(fn, nrt, inline=False):
     if not _JIT:
         return fn
     with _LOCK:
         if _STATE['materialized']:
-            return _njit(fn, nrt)
-        deferred = Deferred(fn, nrt)
+            return _njit(fn, nrt, inline)
+        deferred = Deferred(fn, nrt, inline)
         _PENDING.append(deferred)
         return deferred
 
@@ -93,10 +109,11 @@ class Deferred:
     the entries hold the GIL, numba's code releases it) first compiles every function with
     numba (:func:`materialize`), which then replaces this object in the package's modules."""
 
-    def __init__(self, fn, nrt):
+    def __init__(self, fn, nrt, inline=False):
         functools.update_wrapper(self, fn)
         self.py_func = fn
         self.nrt = nrt
+        self.inline = inline
         self.dispatcher = None
         self.entry = precompiled.entry_of(fn.__module__, fn.__name__)
 
@@ -111,7 +128,7 @@ class Deferred:
         return self.dispatcher(*args, **kwargs)
 
     def __getattr__(self, name):       # numba's attributes (signatures, stats, ...)
-        if name.startswith('__') or name in ('py_func', 'nrt', 'dispatcher', 'entry'):
+        if name.startswith('__') or name in ('py_func', 'nrt', 'inline', 'dispatcher', 'entry'):
             raise AttributeError(name)
         materialize()
         return getattr(self.dispatcher, name)
@@ -155,7 +172,7 @@ def materialize() -> None:
             return numba.typeof(value.dispatcher, context.purpose)
 
         for deferred in _PENDING:
-            deferred.dispatcher = _njit(deferred.py_func, deferred.nrt)
+            deferred.dispatcher = _njit(deferred.py_func, deferred.nrt, deferred.inline)
         for name, module in list(sys.modules.items()):
             if name.split('.', 1)[0] != 'vehicle_longdyn' or module is None:
                 continue

@@ -63,8 +63,9 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
             sigma = max(sigma * (vel / V_RELAX) ** 2, min(sigma, SIGMA_MIN))
         k = dt * max(vel, V_EPS) / sigma
     if mode == 0 and sigma > 0.0 and k < 1e300:
-        cw = k / (1.0 + k)
-        st = (s[idx_st] + k * s_kin) / (1.0 + k)
+        inv = 1.0 / (1.0 + k)
+        cw = k * inv
+        st = (s[idx_st] + k * s_kin) * inv
     else:
         # no relaxation, or a length so short (5e-324 m) that it relaxes within any step
         cw = 1.0
@@ -74,9 +75,8 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
             (mode == 2 or dt * (f0 / st) * cw * ds * r * r > den * j_wheel):
         dfds = f0 / st
     dfds = max(dfds, 0.0)        # slopes past the peak stay explicit
-    kw = dfds * cw * ds * r / den
     kv = -dfds * cw * ds / den
-    return f0, kw, kv, st, cw, ds, den
+    return f0, -kv * r, kv, st, cw, ds, den
 
 
 @jit

@@ -14,7 +14,7 @@ reached. An axle of ``n`` tyres applies ``n F(S, Fz_axle / n)`` (:func:`axle_for
 :func:`axle_peak`): the coefficients describe one tyre.
 """
 
-from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.layout import jit_inline
 from vehicle_longdyn.physics.tyres import brush, common, magic_formula, rigid
 
 MODELS = (rigid, magic_formula, brush)
@@ -37,7 +37,7 @@ def pack(config, p, tab):
         model.pack(config, p, tab)
 
 
-@jit
+@jit_inline
 def tyre_force_slope(p, slip, fz):
     """Force (N) and slope dF/dS of one tyre of the packed model."""
     model = p[common.MODEL]
@@ -48,7 +48,7 @@ def tyre_force_slope(p, slip, fz):
     return rigid.force_slope(p, slip, fz)
 
 
-@jit
+@jit_inline
 def tyre_peak(p, fz):
     """Peak force of one tyre of the packed model, N."""
     model = p[common.MODEL]
@@ -59,14 +59,14 @@ def tyre_peak(p, fz):
     return rigid.peak(p, fz)
 
 
-@jit
+@jit_inline
 def axle_force_slope(p, slip, fz_axle, n_tyres):
     """Force and slope of an axle of ``n_tyres`` tyres sharing the load ``fz_axle``."""
     f, k = tyre_force_slope(p, slip, fz_axle / n_tyres)
     return n_tyres * f, n_tyres * k
 
 
-@jit
+@jit_inline
 def axle_peak(p, fz_axle, n_tyres):
     """Peak force of an axle of ``n_tyres`` tyres, N."""
     return n_tyres * tyre_peak(p, fz_axle / n_tyres)

@@ -15,7 +15,7 @@ itself, and ``(r w - v) / v`` braking, which is ``kappa``: so ``sigma = S`` for 
 ``S / (1 + S)`` below (``-inf`` for a locked wheel, full sliding).
 """
 
-from vehicle_longdyn.physics.layout import jit, PARAMS
+from vehicle_longdyn.physics.layout import jit_inline, PARAMS
 from vehicle_longdyn.physics.tyres.common import FRICTION_SCALE
 
 NAME = 'brush'
@@ -28,7 +28,7 @@ def pack(config, p, tab):
     p[STIFFNESS] = config.tyre.brush_slip_stiffness
 
 
-@jit
+@jit_inline
 def force_sigma(mu, c, sigma, fz):
     """Force and slope dF/dsigma of one tyre at theoretical slip ``sigma``, N."""
     a = abs(sigma)
@@ -42,7 +42,7 @@ def force_sigma(mu, c, sigma, fz):
     return force, c * fz * q * q
 
 
-@jit
+@jit_inline
 def force_slope(p, slip, fz):
     """Force of one tyre, N, and its slope dF/dS, at the kernel's slip ``S`` and load ``fz``."""
     if fz <= 0.0:
@@ -58,7 +58,7 @@ def force_slope(p, slip, fz):
     return f, k / (den * den)                # d sigma / dS = 1 / (1 + S)^2
 
 
-@jit
+@jit_inline
 def peak(p, fz):
     """Peak force mu Fz of one tyre, N."""
     if fz <= 0.0:

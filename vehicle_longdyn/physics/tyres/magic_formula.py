@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from vehicle_longdyn.physics.errors import fail
-from vehicle_longdyn.physics.layout import jit, PARAMS
+from vehicle_longdyn.physics.layout import jit_inline, PARAMS
 from vehicle_longdyn.physics.tyres.common import FRICTION_SCALE
 
 NAME = 'magic_formula'
@@ -30,12 +30,12 @@ def pack(config, p, tab):
     p[SHAPE_C] = t.mf_c
 
 
-@jit
+@jit_inline
 def force_slope(p, slip, fz):
     """Force of one tyre, N, and its slope dF/dS, at slip -1..1 and tyre load ``fz`` (N)."""
     if fz <= 0.0:
         return 0.0, 0.0
-    fzk = fz / 1000.0
+    fzk = fz * 0.001
     c = p[SHAPE_C]
     d0 = p[A1] * fzk * fzk + p[A2] * fzk
     if d0 <= 0.0:
@@ -44,17 +44,18 @@ def force_slope(p, slip, fz):
     d = d0 * p[FRICTION_SCALE]
     b = bcd / (c * d)
     e = p[A6] * fzk * fzk + p[A7] * fzk + p[A8]
-    x = 100.0 * slip
-    bx = b * x
-    phi = (1.0 - e) * x + (e / b) * math.atan(bx)
-    bphi = b * phi
+    bx = b * (100.0 * slip)
+    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q,
+    # one division for the slope (the same formula, rounded differently: no division on the
+    # chain exp -> atan -> atan -> sincos)
+    bphi = (1.0 - e) * bx + e * math.atan(bx)
     angle = c * math.atan(bphi)
-    dphi_dx = (1.0 - e) + e / (1.0 + bx * bx)
-    slope = 100.0 * d * math.cos(angle) * c * b / (1.0 + bphi * bphi) * dphi_dx
+    q = 1.0 + bx * bx
+    slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) * q + e) / (q * (1.0 + bphi * bphi))
     return d * math.sin(angle), slope
 
 
-@jit
+@jit_inline
 def peak(p, fz):
     """Peak force D of one tyre (scaled by road friction) at tyre load ``fz``, N."""
     if fz <= 0.0:

@@ -6,7 +6,7 @@ functions exist so that the dispatch is total: no slip force, and no adhesion li
 
 import math
 
-from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.layout import jit_inline
 
 NAME = 'rigid'
 SLIPS = False       # the kernel's rigid step: wheels turn at v / r, no tyre force model
@@ -16,13 +16,13 @@ def pack(config, p, tab):
     """No parameters of its own."""
 
 
-@jit
+@jit_inline
 def force_slope(p, slip, fz):
     """No slip force (the rigid step does not use it)."""
     return 0.0, 0.0
 
 
-@jit
+@jit_inline
 def peak(p, fz):
     """Unlimited adhesion."""
     return math.inf
