@@ -257,39 +257,28 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
 
 @jit_alloc
 def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, cs,
-               tt, vt, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
+               ref_rows, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
                w_eng, g_eng, ctl):
-    """Drive the speed cycle (tt, vt) for ``n_ctrl`` control periods of ``per`` physics
+    """Drive the speed cycle for ``n_ctrl`` control periods of ``per`` physics
     steps of ``dt`` from the control memory ``cs``; pedals into thr/brk/gears,
     control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
     into ``out``; ``coarse`` > 1 lets the physics take error-controlled steps of up to
     ``coarse`` steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
-    of output rows."""
-    dtc = d[DT_CTRL]
-    t0 = tt[0]
+    of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`)."""
     row = np.zeros(thr_grid.shape[0])
     work = np.empty_like(s)
     ends = np.empty((2, out.shape[1]))
-    n_look = int(d[N_LOOK])
-    refs = np.empty(REF_LOOK + n_look)
     K.record(p, s, dt, out, 0)
     n_rows = 1
     for k in range(n_ctrl + 1):
-        t = k * dtc
         speed[k] = s[ST.V]
         w_eng[k] = s[ST.WE]
         g_eng[k] = engaged_gear(s)
         if k == n_ctrl:
             break
-        # the target where the control law reads it (pedal time 0 = the cycle's first sample)
-        refs[REF_NOW] = np.interp(t + t0, tt, vt)
-        refs[REF_LAUNCH] = np.interp(t + d[LAUNCH_PREVIEW] + t0, tt, vt)
-        refs[REF_PRE0] = np.interp(t + d[PREVIEW] + t0, tt, vt)
-        refs[REF_PRE1] = np.interp(t + d[PREVIEW] + dtc + t0, tt, vt)
-        for i in range(n_look):
-            refs[REF_LOOK + i] = np.interp(t + i * 0.5 + t0, tt, vt)
         throttle, brake, gear_cmd = control(d, ratios, eta, w_grid, torque, wot, v_grid, road,
-                                            thr_grid, row, cs, s[ST.V], engaged_gear(s), refs)
+                                            thr_grid, row, cs, s[ST.V], engaged_gear(s),
+                                            ref_rows[k])
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd
@@ -297,6 +286,24 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
                                            gear_cmd, grade, dt, per, out_every, coarse, out,
                                            n_rows)
     return n_rows
+
+
+def ref_rows(d, tt, vt, n_ctrl):
+    """The target samples of every control period (:func:`control`'s ``refs``, one row per
+    period, pedal time 0 = the cycle's first sample): one vectorised ``np.interp`` with each
+    time formed as the per-period :meth:`~vehicle_longdyn.driver.controller.Driver.control`
+    forms it (the same numbers to the bit)."""
+    t = np.arange(n_ctrl) * d[DT_CTRL]
+    t0 = tt[0]
+    n_look = int(d[N_LOOK])
+    x = np.empty((n_ctrl, REF_LOOK + n_look))
+    x[:, REF_NOW] = t + t0
+    x[:, REF_LAUNCH] = t + d[LAUNCH_PREVIEW] + t0
+    x[:, REF_PRE0] = t + d[PREVIEW] + t0
+    x[:, REF_PRE1] = t + d[PREVIEW] + d[DT_CTRL] + t0
+    for i in range(n_look):
+        x[:, REF_LOOK + i] = t + i * 0.5 + t0
+    return np.interp(x, tt, vt)
 
 
 def pack_driver(config, params, p, tab):

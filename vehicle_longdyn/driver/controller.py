@@ -346,11 +346,13 @@ class Driver:
         thr, brk = np.zeros(n), np.zeros(n)
         gears, g_eng = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         speed, w_eng = np.zeros(n), np.zeros(n)
-        out = np.zeros((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
+        # every row handed out is written (out[:rows]): no zeroing pass over ~23 MB for UDDS
+        out = np.empty((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
         ctl = stepper.control_memory(coarse)
+        refs = C.ref_rows(self._d, tt, vt, n_ctrl)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
-                            C.THROTTLE_GRID, cs, tt, vt, n_ctrl, per, 1.0 / rate, coarse, grade,
+                            C.THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
                             w_eng, g_eng, ctl)
         times = np.arange(n) * dt_ctrl

@@ -28,6 +28,8 @@ whenever the count is a multiple of ``out_every``, exactly as
   With actuator dynamics on (their dead time counts fine steps) the steps stay fixed.
 """
 
+import math
+
 from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import gearbox as GB
 from vehicle_longdyn.physics import kernel as K
@@ -121,6 +123,15 @@ def _smooth(p, c, s):
 
 
 @jit
+def _factor(err, most):
+    """The next macro step's length over this one's for its error estimate ``err``: the
+    error grows about as the square of the step (0.9 for safety), at most ``most``."""
+    if err <= 0.0:
+        return most
+    return max(min(0.9 * math.sqrt(SPEED_TOL / err), most), 0.2)
+
+
+@jit
 def _steps_before_engaging(s, dt):
     """Fine steps a shift in progress may still be covered by before the step that engages
     (which is taken fine, as the reference takes it)."""
@@ -191,19 +202,22 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
             _copy(s, work)
             K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
             s[ST.NSTEP] = done + m
-            if _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd) \
-                    and 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL]) <= SPEED_TOL:
+            smooth = _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd)
+            err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
+            if smooth and err <= SPEED_TOL:
                 n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
                 left -= m
                 ctl[CTL_MACRO] += 1.0
                 if m == int(ctl[CTL_TRY]):
-                    ctl[CTL_TRY] = min(2 * m, coarse)
+                    ctl[CTL_TRY] = max(min(int(m * _factor(err, 2.0)), coarse), 2)
                 ctl[CTL_BACKOFF] = 1.0
                 continue
             _copy(work, s)
             ctl[CTL_REJECTED] += 1.0
             if m >= 4:
-                ctl[CTL_TRY] = m // 2          # bisect towards the event
+                # bisect towards an event; shorten by the error's estimate where smooth
+                ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
+                    else m // 2
                 continue
             rough = True
         if rough:
