@@ -397,6 +397,11 @@ def test_random_set_parameters_never_kill_and_refusals_change_nothing(
                 continue
             accepted += 1
             for m in group:
+                if m.name == 'use_sim_time':
+                    # rclpy's own, settable at run time: this sim owns /clock, so it takes
+                    # only false (its value: nothing changes); true is refused with a reason
+                    assert python_value(m.value) is False, (m.name, python_value(m.value))
+                    continue
                 assert m.name in runtime, (m.name, 'accepted but not a run-time parameter')
                 new = python_value(m.value)
                 trial = dict(sim.flat, **{m.name: new})
