@@ -392,8 +392,11 @@ def test_random_set_parameters_never_kill_and_refusals_change_nothing(
                 refused += 1
                 reason = result.reason
                 assert reason and '\n' not in reason, (group, reason)
+                # the reason names a parameter of the request, or the empty name it holds (an
+                # atomic request with one empty name is refused for that one)
                 assert any(m.name and m.name in reason for m in group) or \
-                    all(not m.name for m in group), (group[0].name, reason)
+                    (any(not m.name for m in group) and 'empty name' in reason), \
+                    (group[0].name, reason)
                 continue
             accepted += 1
             for m in group:
@@ -416,6 +419,8 @@ def test_random_set_parameters_never_kill_and_refusals_change_nothing(
         if k % 10 == 9:
             sim.step(3)
     assert sorted(ros.call(list_client, ListParameters.Request()).result.names) == names
+    print(f'set_parameters: {n_requests} requests, {accepted} changes accepted, {refused} '
+          'refused with a one-line reason; the node alive, every value unchanged by a refusal')
     assert accepted >= 20 and refused >= 60, (accepted, refused)
     sim.step(5)
     assert sim.proc.interrupt() == 0
