@@ -81,13 +81,19 @@ bench: build $(BENCH_STAMP)
 # Then the sim's inputs and parameters at soak size (a 10 kHz flood for 60 s, 300 batches of bad
 # inputs, 1,000 SetParameters), SIGINT/SIGTERM at 50 random moments of a coast-down, and the
 # 1-hour soak of the sim at real_time_factor 0 with a recorder (RSS, rate, CPU; issue 14).
+# Every part runs even when one before it fails (a finding of the fuzz must not hide the node's
+# figures); the parts that failed are named at the end and make soak then exits 1.
 soak: build
-	$(SOURCED); $(VENV)/bin/python test/soak_coastdown.py
-	$(SOURCED); $(VENV)/bin/python -W ignore test/kernel_fuzz.py --configs 4000 --steps 5000 \
-	  --save out/kernel_fuzz_failures.pkl
-	$(SOURCED); $(VENV)/bin/python -m pytest -q -s -p no:cacheprovider test/soak_inputs.py
-	$(SOURCED); $(VENV)/bin/python test/coastdown_signals.py --trials 50
-	$(SOURCED); $(VENV)/bin/python test/soak_node.py --duration 3600 --warm-up 600
+	@$(SOURCED); failed=''; \
+	  run() { name=$$1; shift; echo "== soak: $$name"; "$$@" || failed="$$failed $$name"; }; \
+	  run coverage $(VENV)/bin/python test/soak_coastdown.py; \
+	  run kernel_fuzz $(VENV)/bin/python -W ignore test/kernel_fuzz.py --configs 4000 \
+	    --steps 5000 --save out/kernel_fuzz_failures.pkl; \
+	  run inputs $(VENV)/bin/python -m pytest -q -s -p no:cacheprovider test/soak_inputs.py; \
+	  run signals $(VENV)/bin/python test/coastdown_signals.py --trials 50; \
+	  run node $(VENV)/bin/python test/soak_node.py --duration 3600 --warm-up 600; \
+	  if [ -n "$$failed" ]; then echo "make soak: failed:$$failed"; exit 1; fi; \
+	  echo 'make soak: every part passed'
 
 clean:
 	rm -rf build install log out
