@@ -1,11 +1,16 @@
 """The kernel's table lookup (``physics.fuel.bracket``, used by the BSFC map, the motor-loss
-map and the engine torque map) finds the interval a scan from the first breakpoint finds.
+map and the engine torque map) finds the interval a scan from the first breakpoint finds; the
+engine's full-load curve is scipy's PCHIP; the engine torque of a step is the stateless one.
 
-The oracle is that scan, written out here, on seeded strictly increasing axes of 2 to 120
-breakpoints, at random points, at every breakpoint and beyond both ends.
+The oracle of the lookup is that scan, written out here, on seeded strictly increasing axes of
+2 to 120 breakpoints, at random points, at every breakpoint and beyond both ends.
 """
 
+import math
+import pathlib
+
 import numpy as np
+import pytest
 
 from vehicle_longdyn.physics.fuel import bracket
 
@@ -41,3 +46,61 @@ def test_bracket_is_the_scan_on_seeded_axes():
 def test_bracket_of_a_single_breakpoint_is_its_value():
     tab = np.array([7.0, 3.0])
     assert bracket(tab, 1, 1, 5.0) == (0, 0.0)
+
+
+def _packed_wot(speeds_rpm, torques_nm):
+    """The parameter vector and table of the sedan with this full-load curve."""
+    from vehicle_longdyn.io.config import config_from_flat, load_config
+    from vehicle_longdyn.physics.model import pack
+    root = pathlib.Path(__file__).resolve().parents[1]
+    config = config_from_flat({'engine.wot_speeds_rpm': list(speeds_rpm),
+                               'engine.wot_torques': list(torques_nm),
+                               'engine.fuel_model': 'none'},
+                              load_config(str(root / 'config' / 'sedan.yaml')))
+    return pack(config)
+
+
+def test_wot_torque_is_scipys_pchip_on_seeded_curves():
+    """The kernel's full-load curve (the PCHIP cubic of each segment packed in powers of
+    w - x_i, evaluated without a division) against scipy's PchipInterpolator: to 1e-12 of the
+    curve's largest torque inside, every breakpoint exactly, held at the ends."""
+    from scipy.interpolate import PchipInterpolator
+
+    from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
+    from vehicle_longdyn.physics.sources import ice
+    rng = np.random.default_rng(20261216)
+    for case in range(12):
+        n = int(rng.integers(2, 16))
+        rpm = np.sort(rng.choice(np.arange(1000.0, 7000.0, 50.0), n, replace=False))
+        torque = rng.uniform(60.0, 400.0, n)
+        if case % 3 == 0:
+            torque = np.sort(torque)                       # monotone stretches
+        p, tab = _packed_wot(rpm, torque)
+        x = rpm * RPM_TO_RAD_PER_S
+        ref = PchipInterpolator(x, torque)
+        at = np.concatenate([rng.uniform(x[0], x[-1], 200), x])
+        for w in at:
+            assert abs(ice.wot_torque(p, tab, float(w)) - float(ref(w))) \
+                <= 1e-12 * torque.max(), (case, w)
+        for xi, yi in zip(x, torque):
+            assert ice.wot_torque(p, tab, float(xi)) == pytest.approx(yi, rel=1e-13)
+        assert ice.wot_torque(p, tab, float(x[0]) - 10.0) == torque[0]
+        assert ice.wot_torque(p, tab, float(x[-1]) + 10.0) == torque[-1]
+
+
+def test_mt_factor_kept_in_the_state_gives_the_same_torque():
+    """The step's engine torque (the mt factor of a throttle used again taken from the state)
+    equals the stateless torque bit for bit: from a zero state (throttle 0 first: a zero
+    state holds no factor), a throttle held, changed, back, and the memo follows it."""
+    from vehicle_longdyn.physics import state as ST
+    from vehicle_longdyn.physics.sources import ice
+    p, tab = _packed_wot([1000.0, 3000.0, 5000.0, 6500.0], [150.0, 200.0, 190.0, 160.0])
+    assert p[ice.PART_THROTTLE] == ice.MT
+    s = ST.empty_state()
+    for throttle in (0.0, 0.0, 0.3, 0.3, 0.3, 1.0, 0.3, 1e-300, 0.0, 0.75, 0.75):
+        for w in (90.0, 250.0, 420.0, 680.0):
+            got = ice.torque_in_step(p, tab, s, throttle, w)
+            assert got == ice.torque(p, tab, throttle, w), (throttle, w)
+        assert s[ice.MT_MEMO_THROTTLE] == throttle and s[ice.MT_MEMO_SET] == 1.0
+        assert s[ice.MT_MEMO_LOG] == math.log1p(math.exp(p[ice.MT_A]
+                                                         - p[ice.MT_B] * 100.0 * throttle))

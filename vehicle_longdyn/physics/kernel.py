@@ -59,7 +59,7 @@ from vehicle_longdyn.physics.rigid_step import rigid_step, V_CAUGHT
 from vehicle_longdyn.physics.slip_step import slip_step
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import full_load_torque, LIMITER_START  # noqa: F401
-from vehicle_longdyn.physics.sources import source_torque
+from vehicle_longdyn.physics.sources import source_torque_in_step
 from vehicle_longdyn.physics.state import empty_state  # noqa: F401 - re-exported
 from vehicle_longdyn.physics.tyres import common as TC
 
@@ -102,17 +102,19 @@ def _drive(p, tab, s, throttle, brake, share_brake_nm, dt):
     jpt = p[GB.OUTPUT_INERTIA] * p[GB.FINAL_DRIVE] ** 2
     if gear < 1 or s[ST.CLUTCH] == ST.CLUTCH_OPEN:
         if p[AC.SRC_TAU] > 0.0:           # the lag goes on while declutched
-            AC.lag_source(p, tab, s, source_torque(p, tab, throttle, 0.0, s[ST.WE], 0.0, 0.0),
+            AC.lag_source(p, tab, s, source_torque_in_step(p, tab, s, throttle, 0.0, s[ST.WE],
+                                                           0.0, 0.0),
                           s[ST.WE], dt)
         return 0.0, jpt, 0.0, 0.0
     if s[ST.CLUTCH] == ST.CLUTCH_SLIP:
-        tc = max(AC.lag_source(p, tab, s, source_torque(p, tab, throttle, 0.0, p[SC.LAUNCH], n,
-                                                        0.0), p[SC.LAUNCH], dt), 0.0)
+        tc = max(AC.lag_source(p, tab, s, source_torque_in_step(p, tab, s, throttle, 0.0,
+                                                                p[SC.LAUNCH], n, 0.0),
+                               p[SC.LAUNCH], dt), 0.0)
         return DL.wheel_torque(p, tab, gear, n, tc, driven_speed(p, s)), jpt, tc, n
     wc = driven_speed(p, s)
     we = n * wc
-    te = AC.lag_source(p, tab, s, source_torque(p, tab, throttle, brake, we, n, share_brake_nm),
-                       we, dt)
+    te = AC.lag_source(p, tab, s, source_torque_in_step(p, tab, s, throttle, brake, we, n,
+                                                        share_brake_nm), we, dt)
     if p[BT.ACTIVE] > 0.5:       # battery limits (the full-load torque only where they apply)
         te = BT.limit_torque(p, tab, s, te, we, full_load_torque(p, tab, we))
     return DL.wheel_torque(p, tab, gear, n, te, wc), jpt + p[SC.INERTIA] * n * n, te, n

@@ -48,6 +48,15 @@ def source_torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm):
 
 
 @jit
+def source_torque_in_step(p, tab, s, throttle, brake, w, n_ratio, share_brake_nm):
+    """:func:`source_torque` in the kernel's step, with the step's state ``s`` (the engine
+    keeps the part-throttle factor of a held throttle there; the same numbers)."""
+    if p[common.KIND] == _ELECTRIC:
+        return electric.torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm)
+    return ice.torque_in_step(p, tab, s, throttle, w)
+
+
+@jit
 def full_load_torque(p, tab, w):
     """Full-pedal torque of the packed source at speed ``w``, N m (motor: its envelope)."""
     if p[common.KIND] == _ELECTRIC:

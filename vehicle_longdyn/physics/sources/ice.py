@@ -13,7 +13,7 @@ import numpy as np
 from vehicle_longdyn.interfaces import RAD_PER_S_TO_RPM, RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics.errors import fail
 from vehicle_longdyn.physics.fuel import bracket
-from vehicle_longdyn.physics.layout import jit, PARAMS
+from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
 from vehicle_longdyn.physics.maps import pchip_slopes
 from vehicle_longdyn.physics.sources.common import IDLE, INERTIA, LAUNCH, LIMITER_START, \
     MAX_SPEED
@@ -25,7 +25,12 @@ PARAMETER_GROUP = 'engine'
                                    'mt_a', 'mt_b', 'mt_c', 'mt_d', 'mt_log_factor_closed',
                                    'map_offset', 'map_n_throttle', 'map_n_speed', 'friction_k0',
                                    'friction_k1')
+# the mt factor ln(1 + exp(A - B th%)) of the last throttle a step used (it changes only with
+# the throttle: held over many steps): throttle, factor, 1 once set (a zero state has none)
+MT_MEMO_THROTTLE, MT_MEMO_LOG, MT_MEMO_SET = STATE.allocate(
+    'engine', 'mt_memo_throttle', 'mt_memo_log_factor', 'mt_memo_set')
 PART_THROTTLE_CODES = {'linear': 0.0, 'mt': 1.0, 'map': 2.0}
+MT = PART_THROTTLE_CODES['mt']
 MT_LOG_LIMIT = 700.0   # exp(709.8) is the largest double: refuse a factor beyond e^700
 
 
@@ -83,7 +88,7 @@ def pack_curves(config, p, tab):
         p[WOT_N] = len(x)
         tab.extend(x)
         tab.extend(y)
-        tab.extend(pchip_slopes(x, y))
+        tab.extend(wot_cubic_coefficients(x, y))
     p[PART_THROTTLE] = PART_THROTTLE_CODES[eng.part_throttle]
     p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b_per_percent, eng.mt_c_rpm, eng.mt_d_rpm
     p[MT_LOG0] = math.log1p(math.exp(eng.mt_a))     # ln(1 + e^A): the closed-throttle factor
@@ -97,9 +102,28 @@ def pack_curves(config, p, tab):
     p[K1] = eng.friction_k1_nm_s_per_rad
 
 
+def wot_cubic_coefficients(x, y):
+    """Per breakpoint ``i`` the PCHIP cubic of the segment from it in powers of ``t = w - x_i``:
+    ``y_i + t (m_i + t (c2_i + t c3_i))``, packed ``m`` (n), ``c2`` (n), ``c3`` (n; the last of
+    c2 and c3 are 0: the curve is held beyond the table). The Hermite form's coefficients
+    (``s`` the segment's secant, ``h`` its length): ``c2 = (3 s - 2 m_i - m_i+1) / h``,
+    ``c3 = (m_i + m_i+1 - 2 s) / h^2``; the kernel evaluates them without a division."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    m = pchip_slopes(x, y)
+    h = np.diff(x)
+    sec = np.diff(y) / h
+    c2 = np.zeros(len(x))
+    c3 = np.zeros(len(x))
+    c2[:-1] = (3.0 * sec - 2.0 * m[:-1] - m[1:]) / h
+    c3[:-1] = (m[:-1] + m[1:] - 2.0 * sec) / (h * h)
+    return np.concatenate([m, c2, c3])
+
+
 @jit
 def wot_torque(p, tab, w):
-    """Full-load torque at engine speed ``w`` (rad/s): polynomial in rpm or PCHIP table."""
+    """Full-load torque at engine speed ``w`` (rad/s): polynomial in rpm or PCHIP table
+    (held at the end values beyond it; :func:`wot_cubic_coefficients`)."""
     off = int(p[WOT_OFF])
     n = int(p[WOT_N])
     if p[WOT_KIND] < 0.5:
@@ -109,23 +133,16 @@ def wot_torque(p, tab, w):
             acc = acc * rpm + tab[off + i]
         return acc
     xs = off
-    ys = off + n
-    ms = off + 2 * n
     if w <= tab[xs]:
-        return tab[ys]
+        return tab[off + n]
     if w >= tab[xs + n - 1]:
-        return tab[ys + n - 1]
+        return tab[off + 2 * n - 1]
     i = 0
     while tab[xs + i + 1] < w:
         i += 1
-    h = tab[xs + i + 1] - tab[xs + i]
-    u = (w - tab[xs + i]) / h
-    h00 = (1.0 + 2.0 * u) * (1.0 - u) ** 2
-    h10 = u * (1.0 - u) ** 2
-    h01 = u * u * (3.0 - 2.0 * u)
-    h11 = u * u * (u - 1.0)
-    return (h00 * tab[ys + i] + h10 * h * tab[ms + i] + h01 * tab[ys + i + 1]
-            + h11 * h * tab[ms + i + 1])
+    t = w - tab[xs + i]
+    k = off + 2 * n + i                  # m_i; c2_i n further, c3_i 2 n further
+    return tab[off + n + i] + t * (tab[k] + t * (tab[k + n] + t * tab[k + 2 * n]))
 
 
 @jit
@@ -137,8 +154,36 @@ def closed_throttle_torque(p, w):
 
 
 @jit
+def mt_log_factor(p, throttle):
+    """ln(1 + exp(A - B th%)) of the mt part-throttle model at throttle 0..1."""
+    return math.log1p(math.exp(p[MT_A] - p[MT_B] * 100.0 * throttle))
+
+
+@jit
 def torque(p, tab, throttle, w):
     """Engine torque at throttle 0..1 and speed ``w`` (rad/s), with the rev limiter."""
+    return torque_with(p, tab, throttle, w,
+                       mt_log_factor(p, throttle) if p[PART_THROTTLE] == MT else 0.0)
+
+
+@jit
+def torque_in_step(p, tab, s, throttle, w):
+    """:func:`torque` in the kernel's step: the mt factor of a throttle the last step used
+    again is taken from the state (the same number: a throttle held over many steps costs
+    one ``log1p(exp(.))``, not one per step)."""
+    if p[PART_THROTTLE] != MT:
+        return torque_with(p, tab, throttle, w, 0.0)
+    if s[MT_MEMO_SET] != 1.0 or s[MT_MEMO_THROTTLE] != throttle:
+        s[MT_MEMO_LOG] = mt_log_factor(p, throttle)
+        s[MT_MEMO_THROTTLE] = throttle
+        s[MT_MEMO_SET] = 1.0
+    return torque_with(p, tab, throttle, w, s[MT_MEMO_LOG])
+
+
+@jit
+def torque_with(p, tab, throttle, w, log_factor):
+    """:func:`torque` given the mt factor ``log_factor`` = :func:`mt_log_factor` of this
+    throttle (unused by the other part-throttle models)."""
     kind = p[PART_THROTTLE]
     if kind < 0.5:      # linear
         t = throttle * wot_torque(p, tab, w) + (1.0 - throttle) * closed_throttle_torque(p, w)
@@ -149,7 +194,7 @@ def torque(p, tab, throttle, w):
         # (x^y as exp(y ln x), ln(1 + e^A) of closed throttle packed once: no pow per step)
         wot = wot_torque(p, tab, w)
         expo = (p[MT_C] - w * RAD_PER_S_TO_RPM) / p[MT_D]
-        t_mt = wot * math.exp(expo * math.log1p(math.exp(p[MT_A] - p[MT_B] * 100.0 * throttle)))
+        t_mt = wot * math.exp(expo * log_factor)
         t_mt0 = wot * math.exp(expo * p[MT_LOG0])
         t = t_mt - (1.0 - throttle) * (t_mt0 - closed_throttle_torque(p, w))
     else:               # map: bilinear throttle x speed table (includes motoring)
