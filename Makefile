@@ -62,8 +62,8 @@ $(STOCK_STAMP): requirements.txt constraints.txt constraints-stock.txt
 	touch $@
 
 test-stock: $(STOCK_STAMP)
-	$(STOCK_ENV); $(STOCK_VENV)/bin/python -m pip list 2>/dev/null | \
-	  grep -i -E '^($(STOCK_NAMES)) '
+	$(STOCK_ENV); $(STOCK_VENV)/bin/python --version; $(STOCK_VENV)/bin/python -m pip list \
+	  2>/dev/null | grep -i -E '^($(STOCK_NAMES)|numba|llvmlite) '
 	$(STOCK_ENV); colcon build --base-paths . --build-base $(STOCK)/build \
 	  --install-base $(STOCK)/install --event-handlers console_cohesion- summary-
 	$(STOCK_ENV); source $(STOCK)/install/setup.bash; colcon test --base-paths . \
