@@ -160,6 +160,22 @@ def test_trace_fit_is_the_least_squares_stationary_point():
     np.testing.assert_allclose(again.coefficients, fit.coefficients, rtol=1e-10)
 
 
+def test_two_mass_fit_is_the_stationary_point():
+    """The two-mass fit (alpha, beta, c, J) is polished to its stationary point as well: a
+    1-ulp nudge of every speed moves it < 1e-9 (MINPACK's stop: 3e-7 in f1 between scipy 1.11
+    and 1.17 on these runs)."""
+    runs = []
+    for m in (1400.0, 1700.0):
+        runs += coast_runs(CoastTruth(mass_kg=m), 4, seed=int(m), speed_sigma_m_per_s=0.05,
+                           with_force=False)
+    nudged = [CoastRun(r.time_s, np.nextafter(r.speed_m_per_s, np.inf), mass_kg=r.mass_kg,
+                       direction=r.direction, label=r.label) for r in runs]
+    a, b = (fit_coastdown(rr, wheel_radius_m=0.31) for rr in (runs, nudged))
+    assert a.method == b.method == 'two_masses'
+    np.testing.assert_allclose([b.f0_n, b.f1_n_s_per_m, b.c_n_s2_per_m2],
+                               [a.f0_n, a.f1_n_s_per_m, a.c_n_s2_per_m2], rtol=1e-9)
+
+
 # ---- identifiability: tyre force + wheel speed -------------------------------------------------
 @pytest.mark.parametrize('tyre', ['magic_formula', 'rigid'])
 def test_simulator_noise_free_tractive_force(tyre, mf_clean):

@@ -41,8 +41,8 @@ from scipy import stats
 from scipy.optimize import least_squares
 
 from vehicle_longdyn.coastdown.inertia import inertia_from_force
-from vehicle_longdyn.coastdown.methods import (PRIMARY_METHOD, SPEED_METHODS, RunFit,
-                                               crossing_time_s)
+from vehicle_longdyn.coastdown.methods import (crossing_time_s, polish_gauss_newton,
+                                               PRIMARY_METHOD, RunFit, SPEED_METHODS)
 from vehicle_longdyn.coastdown.segments import CoastdownError, CoastRun
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
 
@@ -214,13 +214,25 @@ def _two_mass_fit(groups: Dict[float, Tuple[np.ndarray, np.ndarray]]):
             out.append(wt @ (groups[m][0] - model))
         return np.concatenate(out)
 
+    def jac(p):
+        """Exact: d model / d (alpha, beta, c, J) = (m, m, 1 on the diagonal, -model) / (m + J)."""
+        alpha, beta, c, j = p
+        out = []
+        for m, wt in zip(masses, weights):
+            model = np.array([alpha * m, beta * m, c]) / (m + j)
+            dmodel = np.column_stack([np.diag([m, m, 1.0]) / (m + j), -model / (m + j)])
+            out.append(-wt @ dmodel)
+        return np.vstack(out)
+
     m0 = masses[0]
     a0, b0, d0 = groups[m0][0]
     p0 = np.array([a0, b0, d0 * m0, 0.03 * m0])
-    sol = least_squares(resid, p0, x_scale=np.abs(p0) + 1e-6, method='lm', xtol=1e-14,
-                        ftol=1e-14)
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac)
-    return sol.x, cov
+    sol = least_squares(resid, p0, jac=jac, x_scale=np.abs(p0) + 1e-6, method='lm',
+                        xtol=1e-14, ftol=1e-14)
+    # As the trace fit: the stationary point, not where the optimiser's tolerance stopped.
+    x, _r, jx = polish_gauss_newton(resid, jac, sol.x)
+    cov = np.linalg.pinv(jx.T @ jx)
+    return x, cov
 
 
 def _absolute(rel_mean, rel_cov, m_eq, var_m_eq, dof):
