@@ -212,7 +212,7 @@ def startup(workdir, rounds, package_dir=None):
           f'{statistics.median(walls["import numpy, numba"]):.3f} s')
     names = ('numpy', 'numba', 'vehicle_longdyn.cli.common', 'vehicle_longdyn.io.config',
              'vehicle_longdyn.io.bags', 'vehicle_longdyn.analysis.consumption',
-             'vehicle_longdyn.physics._aot_kernel', 'scipy.linalg', 'scipy.interpolate',
+             'scipy.linalg', 'scipy.interpolate',
              'scipy.optimize', 'scipy.stats', 'rosbags')
     costs = _import_costs(replay, env, names, workdir)
     print('  replay imports (python -X importtime, cumulative, one run): '
