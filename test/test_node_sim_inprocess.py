@@ -11,12 +11,12 @@ import os
 import py_compile
 import time
 
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
 from rcl_interfaces.msg import ParameterType as PT
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Int8
 from std_srvs.srv import Trigger
 
@@ -247,21 +247,21 @@ def test_parameter_reference_is_generated_from_the_specs():
 
 
 def test_an_output_is_published_from_the_tick_after_its_subscriber_matched(ros):
-    """Outputs go only to subscribers (nodes/raw_output.py); one that subscribes late gets
-    every tick from the first one after its match, with that tick's stamp."""
+    """On-demand outputs go only to subscribers (nodes/raw_output.py); one that subscribes late
+    gets every tick from the first one after its match, with that tick's stamp."""
     sim = make_sim(ros, publish_clock=True, lockstep=True)
-    joints = sim._pub_joints
+    joints = sim._outputs._velocity       # on demand
     ros.spin_for(0.3)
     assert not joints.listened
-    sim._run(Due(3))                      # ticks 1-3: nobody listens to joint_states
-    got = ros.record(JointState, '/joint_states', 100)
+    sim._run(Due(3))                      # ticks 1-3: nobody listens to velocity
+    got = ros.record(TwistStamped, '/velocity', 100)
     assert ros.spin_until(lambda: joints.listened, 30.0)
     sim._run(Due(2))                      # ticks 4 and 5
     assert ros.spin_until(lambda: len(got.messages) >= 2, 30.0)
     ros.spin_for(0.2)
     assert [stamp_ns(m) for m in got.messages] == [4 * PERIOD_NS, 5 * PERIOD_NS]
     ros.node.destroy_subscription(next(s for s in ros.node.subscriptions
-                                       if s.topic_name == '/joint_states'))
+                                       if s.topic_name == '/velocity'))
     assert ros.spin_until(lambda: not joints.listened, 30.0)
     sim._run(Due(1))
     assert sim._ticks == 6 and len(got.messages) == 2
@@ -270,7 +270,7 @@ def test_an_output_is_published_from_the_tick_after_its_subscriber_matched(ros):
 def test_a_fast_burst_ends_at_its_wall_budget_and_runs_every_tick_once(ros):
     sim = make_sim(ros, publish_clock=True, lockstep=True)
     clock = ros.record(ClockMsg, '/clock', 10)
-    assert ros.spin_until(lambda: sim._pub_clock.listened, 30.0)
+    assert ros.spin_until(lambda: sim._pub_clock.publisher.get_subscription_count() > 0, 30.0)
     sim._run(Due(10 ** 9, budget_s=0.002))      # a billion ticks asked, 2 ms of wall allowed
     ticks = sim._ticks
     assert 1 <= ticks < 10 ** 9
@@ -292,13 +292,13 @@ def test_a_lockstep_tick_reaches_a_subscriber_whose_match_event_is_still_queued(
     event is still waiting for the executor, and the step's tick must reach it all the same."""
     sim = make_sim(ros, publish_clock=True, lockstep=True)
     ros.spin_for(0.3)
-    got = ros.record(JointState, '/joint_states', 100)
-    publisher = sim._pub_joints.publisher
+    got = ros.record(TwistStamped, '/velocity', 100)
+    publisher = sim._outputs._velocity.publisher
     deadline = time.monotonic() + 30.0
     while publisher.get_subscription_count() == 0:        # matched, no executor spun
         assert time.monotonic() < deadline
         time.sleep(0.01)
-    assert not sim._pub_joints.listened                     # the event is not processed yet
+    assert not sim._outputs._velocity.listened              # the event is not processed yet
     sim._on_step_message(None)
     assert ros.spin_until(lambda: len(got.messages) >= 1, 30.0)
     assert stamp_ns(got.messages[0]) == PERIOD_NS

@@ -11,14 +11,15 @@ C struct before it serialises it (15 us for a Float64, 70 us for an Odometry on 
   and publishes the bytes raw (rcl's serialized publish, what ``ros2 bag play`` does): about
   4 us. The strings, names and constant fields stay as they were in the template, so a field
   that decides the layout (a string, a sequence length) can never be patched.
-* :class:`RawOutput`: a publisher with its :class:`RawMessage`. It publishes only while the
-  topic has a subscriber (a volatile message nobody has matched goes nowhere, and a publish
-  that goes nowhere still cost ~1-2 us of rcl and middleware per message: 12 of them per tick
-  at ``real_time_factor: 0``); the count comes from the publisher's matched event (no per-tick
-  middleware query) and is read again by :meth:`RawOutput.refresh` (the sim calls it once per
-  second) in case the middleware misses an event. The publishers have no default
-  incompatible-QoS/type event handlers (each is an entity the executor waits on in every
-  round): a subscriber with an incompatible QoS or type is warned by its own node.
+* :class:`RawOutput`: a publisher with its :class:`RawMessage`. ``on_demand`` ones publish
+  only while the topic has a subscriber (a volatile message nobody has matched goes nowhere);
+  the count comes from the publisher's matched event (no per-tick middleware query) and is
+  read again by :meth:`RawOutput.refresh` (the sim calls it once per second) in case the
+  middleware misses an event. The publishers have no default incompatible-QoS/type event
+  handlers (each is an entity the executor waits on in every round, ~50 for the sim): a
+  subscriber with an incompatible QoS or type is warned by its own node. (Every output on
+  demand was tried in session 4: a play -> sim loop at real time then had its inputs land a
+  tick late on 40-60 % of the ticks instead of 0 %, A B A B, cause not found; reverted.)
 """
 
 from __future__ import annotations
@@ -159,13 +160,18 @@ class RawMessage:
 
 
 class RawOutput:
-    """A publisher of ``msg_type`` on ``topic`` with a :class:`RawMessage` of ``fields``,
-    publishing while a subscriber is matched (see the module docstring)."""
+    """A publisher of ``msg_type`` on ``topic`` with a :class:`RawMessage` of ``fields``.
+
+    ``on_demand``: publish only while a subscriber is matched (see the module docstring);
+    otherwise every :meth:`publish` publishes.
+    """
 
     def __init__(self, node, msg_type, topic: str, qos, template=None,
-                 fields: Sequence[str] = ('data',)):
+                 fields: Sequence[str] = ('data',), on_demand: bool = False):
         self._matched = 1
-        events = PublisherEventCallbacks(matched=self._on_matched, use_default_callbacks=False)
+        self.on_demand = on_demand
+        events = PublisherEventCallbacks(matched=self._on_matched if on_demand else None,
+                                         use_default_callbacks=False)
         self.publisher = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
         # rcl's serialized publish without rclpy's type dispatch (the node's executor thread
         # is the only one that publishes, and the publisher is destroyed with the node)
@@ -177,22 +183,23 @@ class RawOutput:
         self._matched = int(status.current_count)
 
     def refresh(self) -> None:
-        """Read the subscriber count from the middleware (once a second is plenty)."""
-        self._matched = self.publisher.get_subscription_count()
+        """On demand: read the subscriber count from the middleware (once a second is plenty)."""
+        if self.on_demand:
+            self._matched = self.publisher.get_subscription_count()
 
     @property
     def listened(self) -> bool:
         return self._matched > 0
 
     def publish(self, *values) -> None:
-        """Patch the fields with ``values`` and publish (if anyone listens)."""
+        """Patch the fields with ``values`` and publish (on demand: if anyone listens)."""
         if self._matched > 0:
             self.message.set(*values)
             self._publish_raw(self.message.data)
 
     def send(self) -> None:
-        """Publish the message as it stands (its fields patched elsewhere), if anyone
-        listens."""
+        """Publish the message as it stands (its fields patched elsewhere; on demand: if
+        anyone listens)."""
         if self._matched > 0:
             self._publish_raw(self.message.data)
 

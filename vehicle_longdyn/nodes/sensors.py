@@ -10,8 +10,8 @@ is published that many ticks later (nothing until then).
 
 Every message is kept preserialized and published raw (nodes/raw_output.py); the values
 of a tick are copied into them by the node's compiled tick (nodes/compiled_tick.py), except
-the measurements of a sensor model that is on (patched here). Like every output of the sim,
-they are published only while they have a subscriber (nobody sees the difference, since a
+the measurements of a sensor model that is on (patched here). The stamped and ground-truth
+topics are published only while they have a subscriber (nobody sees the difference, since a
 message without a subscriber goes nowhere).
 """
 
@@ -42,7 +42,8 @@ class SensedOutputs:
             node.get_logger().info(f'{name} = {asked:g} s is applied as {applied:g} s (whole '
                                    f'ticks of 1 / rate_hz)')
         self._plain = {name: RawOutput(node, Float64, name, OUTPUT_QOS) for name in PLAIN}
-        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS)
+        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS,
+                                       on_demand=True)
                        for name in SENSED_OUTPUTS}
         odom = Odometry()
         odom.header.frame_id = ODOM_FRAME
@@ -53,7 +54,7 @@ class SensedOutputs:
                                STAMP + ('pose.pose.position.x', 'twist.twist.linear.x'))
         self._velocity, self._accel, self._wrench = (
             RawOutput(node, msg_type, topic, OUTPUT_QOS, _in_base_frame(msg_type()),
-                      STAMP + (field,))
+                      STAMP + (field,), on_demand=True)
             for msg_type, topic, field in ((TwistStamped, 'velocity', 'twist.linear.x'),
                                            (AccelStamped, 'accel', 'accel.linear.x'),
                                            (WrenchStamped, 'wrench', 'wrench.force.x')))
@@ -81,7 +82,7 @@ class SensedOutputs:
         already in the messages where :meth:`bindings` bound them; the sensor model samples
         them (every tick, listened or not, so the noise never depends on who listens)."""
         for out in self._truth.values():
-            out.send()
+            out.send()                     # on demand: only while someone listens
         if self.model.ideal:
             for out in self._plain.values():
                 out.send()

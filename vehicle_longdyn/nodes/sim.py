@@ -329,7 +329,7 @@ class SimNode(Node):
             self._tick()
 
     def _catch_subscribers(self) -> None:
-        """Ask the middleware whether an output nobody listened to has a subscriber now.
+        """Ask the middleware whether an on-demand output nobody listened to has a subscriber.
 
         The matched events that keep the counts arrive through the executor, which may run a
         step request or a burst first: before a lockstep tick (a controller's subscriptions
@@ -392,7 +392,7 @@ class SimNode(Node):
         """The sim's DiagnosticStatus: (level, message, values); docs/interfaces.md."""
         self._inputs.take()       # inputs_received counts what has arrived, ticks or not
         for output in self._all_outputs:
-            output.refresh()      # subscriber counts, in case a matched event was lost
+            output.refresh()      # on-demand subscriber counts, in case an event was lost
         st = self._settings
         ticks, sim_s = self._ticks, self._sim.time_s
         rate = (ticks - self._report_ticks) / elapsed_s
