@@ -19,13 +19,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Int8
 
 from conftest import config_path
+from sim_messages import joints_template, odometry_template, STAMP
 from vehicle_longdyn.io.config import load_config
 from vehicle_longdyn.nodes import compiled_tick as CT
 from vehicle_longdyn.nodes.raw_output import RawMessage
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics.model import Simulator
-
-STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 
 
 class Out:
@@ -36,20 +35,7 @@ class Out:
 
 
 def _odometry():
-    msg = Odometry()
-    msg.header.frame_id = 'odom'
-    msg.child_frame_id = 'base_link'
-    msg.pose.pose.orientation.w = 1.0
-    msg.twist.covariance[0] = 0.25
-    return msg
-
-
-def _joints():
-    msg = JointState()
-    msg.name = ['front_wheel_joint', 'rear_wheel_joint', 'engine_joint']
-    msg.position = [0.0] * 3
-    msg.velocity = [0.0] * 3
-    return msg
+    return odometry_template(0.25)
 
 
 def _frame():
@@ -61,8 +47,8 @@ def _frame():
         'gear': (Out(Int8(), ('data',)), ('gear',)),
         'odom': (Out(_odometry(), STAMP + ('pose.pose.position.x', 'twist.twist.linear.x')),
                  ('sec', 'nanosec', 'distance', 'speed')),
-        'joints': (Out(_joints(), STAMP + ('position[0]', 'position[1]', 'position[2]',
-                                           'velocity[0]', 'velocity[1]', 'velocity[2]')),
+        'joints': (Out(joints_template(), STAMP + ('position[0]', 'position[1]', 'position[2]',
+                                                   'velocity[0]', 'velocity[1]', 'velocity[2]')),
                    ('sec', 'nanosec', 'front_wheel_angle', 'rear_wheel_angle', 'engine_angle',
                     'front_wheel_speed', 'rear_wheel_speed', 'engine_speed')),
         # a sensed field that Python patches itself (None): the frame leaves it alone

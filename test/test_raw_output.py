@@ -20,27 +20,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Int8, String
 
+from sim_messages import joints_template, odometry_template, STAMP
 from vehicle_longdyn.nodes.raw_output import RawMessage
 
-STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 EXTREME = (0.0, -0.0, 1e308, -1e308, 5e-324, -5e-324, 2.2250738585072014e-308, 1.0, -123.456)
 
 
 def _odometry():
-    msg = Odometry()
-    msg.header.frame_id = 'odom'
-    msg.child_frame_id = 'base_link'
-    msg.pose.pose.orientation.w = 1.0
-    msg.twist.covariance[0] = 0.0625
-    return msg
-
-
-def _joints():
-    msg = JointState()
-    msg.name = ['front_wheel_joint', 'rear_wheel_joint', 'engine_joint']
-    msg.position = [0.0] * 3
-    msg.velocity = [0.0] * 3
-    return msg
+    return odometry_template(0.0625)
 
 
 def _stamped(msg_type):
@@ -54,8 +41,8 @@ CASES = [
     (Int8, Int8, ('data',)),
     (Clock, Clock, ('clock.sec', 'clock.nanosec')),
     (Odometry, _odometry, STAMP + ('pose.pose.position.x', 'twist.twist.linear.x')),
-    (JointState, _joints, STAMP + ('position[0]', 'position[1]', 'position[2]',
-                                   'velocity[0]', 'velocity[1]', 'velocity[2]')),
+    (JointState, joints_template, STAMP + ('position[0]', 'position[1]', 'position[2]',
+                                           'velocity[0]', 'velocity[1]', 'velocity[2]')),
     (TwistStamped, lambda: _stamped(TwistStamped), STAMP + ('twist.linear.x',)),
     (AccelStamped, lambda: _stamped(AccelStamped), STAMP + ('accel.linear.x',)),
     (WrenchStamped, lambda: _stamped(WrenchStamped), STAMP + ('wrench.force.x',)),
@@ -122,7 +109,7 @@ def test_constant_fields_stay_as_in_the_template():
     assert (got.header.frame_id, got.child_frame_id) == ('odom', 'base_link')
     assert got.twist.covariance[0] == 0.0625 and got.pose.pose.orientation.w == 1.0
     assert got.twist.twist.linear.x == 7.5 and got.header.stamp.sec == 5
-    joints = RawMessage(_joints(), ('velocity[2]',))
+    joints = RawMessage(joints_template(), ('velocity[2]',))
     joints.set(3.25)
     got = deserialize_message(joints.data, JointState)
     assert list(got.name) == ['front_wheel_joint', 'rear_wheel_joint', 'engine_joint']
