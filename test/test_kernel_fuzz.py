@@ -236,3 +236,23 @@ def test_the_brakes_turn_with_the_car_at_a_crossing():
     sim = Simulator(c, 100.0)
     sim.advance(1, 0.0, 0.5, 0, 1.0)
     assert sim.state.speed_m_per_s == pytest.approx(want, rel=1e-6)
+
+
+def test_a_crossing_without_dry_friction_keeps_the_force_finite():
+    """The textbook car (no rotating inertia, no drag, unit efficiencies) in neutral, f0 0 and
+    f1 0.01 (a purely viscous rolling resistance), no brake, turned round by a 100 % grade at
+    30 m/s^2: no dry friction acts at the crossing, so the tyres carry no force (nothing drives
+    or brakes a wheel without inertia) and the step is the free one. The turn-round's share of
+    the brake force divided 0 by 0 and the tractive force came out NaN."""
+    c = load_config('textbook_cpp')
+    c = dataclasses.replace(
+        c, rolling_resistance=dataclasses.replace(c.rolling_resistance, f0=0.0, f1_s_per_m=0.01),
+        environment=dataclasses.replace(c.environment, gravity_m_per_s2=30.0),
+        initial=dataclasses.replace(c.initial, speed_m_per_s=0.1, gear=0))
+    sim = Simulator(c, 100.0)
+    sim.advance(1, 0.0, 0.0, 0, 1.0)
+    assert sim.state.speed_m_per_s < -0.05           # turned round beyond the stop band
+    # by hand: gravity alone, 0.1 - 30 sin(45 deg) 0.01, give or take the viscous part
+    # (f1 g |v| dt <= 0.01 30 0.12 0.01 = 3.6e-4 m/s)
+    assert abs(sim.state.speed_m_per_s - (0.1 - 30.0 / math.sqrt(2.0) * 0.01)) <= 3.6e-4
+    assert sim.state.tractive_force_n == pytest.approx(0.0, abs=1e-9)

@@ -160,11 +160,12 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
         dv = -v                     # the brake stops the car exactly
         f_brake = f_drive - f_res + m_eff * v / dt
     elif v != 0.0 and (v + dv) * v < 0.0 and abs(v + dv) >= V_CAUGHT and \
-            f_brake_cap + abs(f_rr) > 0.0:
+            f_brake_cap + abs(rolling_static_part(p, v, f_rr)) > 0.0:
         # turned round and not caught by the stop: the dry friction (brakes, driveline drag,
         # absorbing source, the rolling resistance's static part A) holds the car at the
         # crossing if it can, else acts against the new direction after it (its mean over
-        # the step; exact for this one degree of freedom)
+        # the step; exact for this one degree of freedom). Without any dry friction (a
+        # purely viscous rolling resistance, no brake) nothing turns: the step stands.
         a_rr = rolling_static_part(p, v, f_rr)
         cap = f_brake_cap + abs(a_rr)
         push = f_drive - (f_res - a_rr)          # the net force at rest, dry friction apart
