@@ -111,7 +111,7 @@ class SimState:
     battery_soc: float = 0.0
 
 
-@deprecated_aliases(renames={'time': 'time_s'})
+@deprecated_aliases
 class Simulator:
     """Stepwise simulator with a fixed physics step ``1 / physics_rate_hz``.
 

@@ -108,7 +108,8 @@ def _pending(p, tab, s, gear_cmd):
 
 @jit
 def _smooth(p, c, s):
-    """True if the macro step from checkpoint ``c`` to ``s`` switched nothing (module doc)."""
+    """True if the macro step from checkpoint ``c`` to ``s`` switched nothing (module doc).
+    The caller starts a macro step only from a checkpoint that is not rough."""
     if s[ST.GEAR] != c[ST.GEAR] or s[ST.TARGET] != c[ST.TARGET] \
             or s[ST.CLUTCH] != c[ST.CLUTCH] or s[ST.STUCK] != c[ST.STUCK]:
         return False
@@ -119,7 +120,7 @@ def _smooth(p, c, s):
     if abs(s[ST.SLIPF] - c[ST.SLIPF]) > SLIP_STEP \
             or abs(s[ST.SLIPR] - c[ST.SLIPR]) > SLIP_STEP:
         return False
-    return not (_rough(p, s) or _rough(p, c))
+    return not _rough(p, s)
 
 
 @jit
