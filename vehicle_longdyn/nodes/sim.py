@@ -66,6 +66,7 @@ from vehicle_longdyn.physics.records import MAX_ABS_GRADE
 WARN_PERIOD_S = 2.0             # throttled warnings: at most one per key and period
 STOPPED_WARN_PERIOD_S = 10.0    # a stopped clock: one warning per this many seconds (wall)
 MIN_WALL_PERIOD_S = 0.0005      # publish_clock pacing timer period floor (catch-up does the rest)
+ENERGY_OUTPUTS = ('fuel_rate', 'battery_power', 'battery_soc')   # topic = the tick's value name
 JOINT_FIELDS = ('header.stamp.sec', 'header.stamp.nanosec', 'position[0]', 'position[1]',
                 'position[2]', 'velocity[0]', 'velocity[1]', 'velocity[2]')
 
@@ -138,7 +139,7 @@ class SimNode(Node):
         self._pub_joints = RawOutput(self, JointState, 'joint_states', OUTPUT_QOS,
                                      _joint_states(), JOINT_FIELDS)
         self._pub_energy = [RawOutput(self, Float64, topic, OUTPUT_QOS)
-                            for topic in ('fuel_rate', 'battery_power', 'battery_soc')]
+                            for topic in ENERGY_OUTPUTS]
         self._pub_clock = (RawOutput(self, ClockMsg, CLOCK_TOPIC, CLOCK_QOS,
                                      fields=('clock.sec', 'clock.nanosec'))
                            if node_cfg.publish_clock else None)
@@ -146,7 +147,7 @@ class SimNode(Node):
         # publication order: /clock first, then the outputs of its tick.
         bindings = ([(self._pub_clock, ('sec', 'nanosec'))] if self._pub_clock else []) \
             + self._outputs.bindings() \
-            + [(out, (name,)) for out, name in zip(self._pub_energy, CT.FLOAT_VALUES[12:])] \
+            + [(out, (name,)) for out, name in zip(self._pub_energy, ENERGY_OUTPUTS)] \
             + [(self._pub_gear, ('gear',)),
                (self._pub_joints, ('sec', 'nanosec', 'front_wheel_angle', 'rear_wheel_angle',
                                    'engine_angle', 'front_wheel_speed', 'rear_wheel_speed',
@@ -317,16 +318,14 @@ class SimNode(Node):
         if due.warning is not None:
             self._warn_throttled(*due.warning)
         self._behind = due.behind
+        deadline = None
         if due.budget_s > 0.0:
             self._catch_subscribers()
             deadline = time.perf_counter() + due.budget_s
-            for _ in range(due.ticks):
-                self._tick()
-                if time.perf_counter() >= deadline:
-                    break
-            return
         for _ in range(due.ticks):
             self._tick()
+            if deadline is not None and time.perf_counter() >= deadline:
+                break
 
     def _catch_subscribers(self) -> None:
         """Ask the middleware whether an on-demand output nobody listened to has a subscriber.
