@@ -294,8 +294,12 @@ def test_runtime_parameters_accepted_and_rejected(ros, launch_exe, params_file):
     accepted = session.set_params(environment__wind_speed=20.0,
                                   environment__wind_direction_deg=180.0)
     assert [r.successful for r in accepted] == [True, True]
-    session.wait_ticks(2)
+    # Odometry published before the change may still sit in the subscription's queue
+    # (CI at load saw ~12 ticks of it): let that drain before the window opens.
+    session.wait_ticks(30)
     head_wind = decel()
+    # By hand: 0.5 rho CdA ((30 + 20)^2 - 30^2) / m = 0.5 * 1.225 * 0.66 * 1600 / 1400 = 0.46 m/s^2
+    # more (less a little for the wheels' inertia and the speed lost since); 0.3 is the floor.
     assert head_wind > still_air + 0.3, 'a 20 m/s head wind raises the aero drag'
 
     for name, value, words in (
