@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -371,6 +372,32 @@ def test_signal_exits_zero(ros, launch_exe, params_file, sig, rate_hz):
     session.wait_streaming()
     assert session.proc.interrupt(sig) == 0, session.proc.output()
     assert 'Traceback' not in session.proc.output()
+
+
+@pytest.mark.parametrize('first', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signals_while_stopping_are_ignored(ros, launch_exe, first):
+    """Ctrl-C under ``ros2 launch`` gives the node two SIGINTs (the terminal's to the process
+    group, then launch's): the second lands while the node stops. A signal is sent every 2 ms
+    from the first one until the process is gone, SIGINT and SIGTERM alternating, so later
+    ones land in every phase of the stop (spin teardown, node destruction, rclpy's shutdown,
+    interpreter exit): exit 0, no traceback, whenever they land (a count, not a timing)."""
+    session = SimSession(ros, launch_exe, [SEDAN])
+    session.wait_streaming()
+    proc = session.proc.proc
+    later = (signal.SIGINT, signal.SIGTERM)
+    sent = 0
+    deadline = time.monotonic() + 60.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        proc.send_signal(first if sent == 0 else later[sent % 2])
+        sent += 1
+        time.sleep(0.002)
+    session.proc.kill()          # only if it outlived the deadline
+    out = session.proc.output()
+    print(f'{first.name} then {sent - 1} more signals while the sim stopped; exit '
+          f'{proc.returncode}')
+    assert proc.returncode == 0, out
+    assert sent >= 2, 'the sim exited before a second signal: nothing tested'
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out
 
 
 @pytest.mark.parametrize('content, words', [

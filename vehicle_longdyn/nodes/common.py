@@ -10,8 +10,10 @@ from __future__ import annotations
 import gc
 import os
 import re
+import signal
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Callable, Dict, Optional
 
@@ -107,6 +109,45 @@ def rcl_reason(exc: BaseException) -> str:
     return text.replace('failed to initialize rcl: ', '')
 
 
+class InterruptOnce:
+    """SIGINT raises KeyboardInterrupt once; after that, or once the node is stopping, never.
+
+    Ctrl-C in a terminal reaches both ``ros2 launch`` and the node (one process group), and
+    launch then forwards its own SIGINT: the node gets two, the second while it is shutting
+    down. With Python's default handler the second raised KeyboardInterrupt wherever the
+    node was (its clean-up, a bag being finished, a finalizer at interpreter exit: a traceback,
+    or exit status -2 instead of 0). This handler sits under rclpy's (which shuts the context
+    down and then calls it): the first SIGINT of a running node interrupts the spin as before;
+    a later one, or any SIGINT after :meth:`stopping` (a SIGTERM, the end of the spin), is
+    ignored. After rclpy's shutdown, :meth:`exiting` ignores SIGINT and SIGTERM for the rest
+    of the process (rclpy restores SIGTERM's default, which would kill the exit).
+    """
+
+    def __init__(self):
+        self.stopped = False
+        self.installed = False
+
+    def __call__(self, signum, frame) -> None:
+        if not self.stopped:
+            self.stopped = True
+            raise KeyboardInterrupt
+
+    def install(self) -> None:
+        """Put the handler in place (main thread only; rclpy.init must come after)."""
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, self)
+            self.installed = True
+
+    def stopping(self) -> None:
+        self.stopped = True
+
+    def exiting(self) -> None:
+        self.stopped = True
+        if self.installed:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
              prog: str = 'node', *, until: Optional[Callable[[Node], Future]] = None,
              exit_status: Callable[[Node], int] = lambda node: 0,
@@ -116,10 +157,12 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
 
     The node spins until shutdown, or with ``until`` until the future it returns for the node
     is done; the status is then ``exit_status(node)``. 0 after SIGINT/SIGTERM (after calling
-    ``on_interrupt(node)``) or a normal shutdown; 2 (and one line on stderr, no traceback)
-    when the command line or the params file is bad. ``on_interrupt`` may return another
-    status (the coast-down node: 1 when its bag could not be finished). With ``node_help``,
-    ``-h``/``--help`` prints it and returns 0 before anything starts.
+    ``on_interrupt(node)``) or a normal shutdown (a second SIGINT while the node stops, or
+    any signal after rclpy's shutdown, is ignored: :class:`InterruptOnce`); 2 (and one line
+    on stderr, no traceback) when the command line or the params file is bad.
+    ``on_interrupt`` may return another status (the coast-down node: 1 when its bag could not
+    be finished). With ``node_help``, ``-h``/``--help`` prints it and returns 0 before
+    anything starts.
     """
     argv = sys.argv if args is None else args
     if print_help_if_asked(node_help, argv):
@@ -129,6 +172,8 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
     except ConfigError as exc:
         print(f'{prog}: {one_line(exc)}', file=sys.stderr)
         return 2
+    interrupts = InterruptOnce()
+    interrupts.install()      # before rclpy.init: rclpy's handler calls it after its own
     try:
         init_quietly(args)
     except Exception as exc:  # noqa: BLE001 - rcl reports a bad --ros-args/params file here
@@ -149,9 +194,11 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
         print(f'{prog}: {one_line(exc)}', file=sys.stderr)
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
+        interrupts.stopping()
         if node is not None:
             status = on_interrupt(node) or 0
     except Exception:
+        interrupts.stopping()
         if not shutting_down():
             raise
         # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish then
@@ -159,12 +206,14 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
         if node is not None:
             status = on_interrupt(node) or 0
     finally:
+        interrupts.stopping()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        interrupts.exiting()
     return status
 
 
 __all__ = ['INPUT_QOS', 'OUTPUT_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'RECORD_QOS', 'MARKER_QOS',
-           'METADATA_QOS', 'run_node', 'Throttle', 'one_line',
+           'METADATA_QOS', 'InterruptOnce', 'run_node', 'Throttle', 'one_line',
            'shutting_down']
