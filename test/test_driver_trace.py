@@ -108,3 +108,49 @@ def test_bad_arrays_are_refused_with_one_line():
         trace_report([0.0, 1.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
     with pytest.raises(ValueError, match='finite'):
         trace_report([0.0, 1.0], [0.0, np.nan], [0.0], [0.0])
+
+
+def _envelope_by_loop(tt, vt, t, tol):
+    """The envelope by hand: per sample, the target at both window ends and every knot
+    strictly inside the window (a plain loop)."""
+    lo, hi = [], []
+    for x in t:
+        vals = [np.interp(x - tol, tt, vt), np.interp(x + tol, tt, vt)]
+        vals += [v for tk, v in zip(tt, vt) if x - tol < tk < x + tol]
+        lo.append(min(vals))
+        hi.append(max(vals))
+    return np.array(lo), np.array(hi)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_envelope_equals_a_loop_over_the_window_s_knots(seed):
+    # windows holding 0 .. ~80 knots (1 Hz, 10 Hz and uneven targets, tolerances up to 4 s),
+    # samples before, inside and after the target, on and between its knots
+    rng = np.random.default_rng(seed)
+    n = 60 + 40 * seed
+    step = (1.0, 0.1, None)[seed % 3]
+    tt = np.arange(n) * step if step else np.cumsum(rng.uniform(0.02, 2.0, n))
+    vt = rng.uniform(0.0, 30.0, n)
+    if seed % 2:
+        vt = np.round(vt)                      # ties between knots
+    t = np.unique(np.concatenate([rng.uniform(tt[0] - 6.0, tt[-1] + 6.0, 150), tt[::7]]))
+    for tol in (0.0, 0.05, 1.0, 4.0):
+        lo, hi = target_envelope(tt, vt, t, time_tol_s=tol)
+        lo_ref, hi_ref = _envelope_by_loop(tt, vt, t, tol)
+        assert np.array_equal(lo, lo_ref) and np.array_equal(hi, hi_ref), tol
+
+
+def test_report_and_violations_agree_on_a_dense_trace():
+    # a 10 Hz target with a 3 s, 3 m/s dip below it: a window of +-1 s holds 20 knots;
+    # the violation is where the actual is 3 m/s under a target that is constant there
+    tt = np.round(np.arange(0.0, 60.0 + 0.05, 0.1), 10)
+    vt = np.where(tt < 10.0, 0.0, 15.0)
+    t = actual_grid()
+    v = np.interp(t, tt, vt)
+    v[(t > 20.0 - 1e-9) & (t < 23.0 + 1e-9)] -= 3.0
+    (viol,) = trace_violations(tt, vt, t, v)
+    assert viol.start_s == pytest.approx(20.0) and viol.end_s == pytest.approx(23.0)
+    assert viol.worst_excess_m_per_s == pytest.approx(-(3.0 - TOL))
+    rep = trace_report(tt, vt, t, v)
+    assert rep.violations == (viol,)
+    assert rep.max_error_m_per_s == pytest.approx(3.0)

@@ -363,7 +363,7 @@ class Driver:
         target = np.interp(times + t0, tt, vt)
         report = trace_report(tt - t0, vt, times, speed)
         energy = energy_terms(self._p, s, stored0)
-        result = result_from_rows(out[:rows], rate, energy) if every else None
+        result = result_from_rows(out[:rows], rate, energy, every) if every else None
         return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,
                            target_speed_m_per_s=target,
                            engine_speed_rad_per_s=w_eng, gear=g_eng, report=report, energy=energy,

@@ -73,16 +73,34 @@ def _check(time_s, speed, name):
     return t, v
 
 
-def target_envelope(target_time_s, target_speed_m_per_s, time_s, *,
-                    time_tol_s: float = WLTP_TIME_TOL_S):
-    """Min and max of the piecewise-linear target over ``[t - tol, t + tol]`` for each t.
+def _range_extremes(values, start, stop):
+    """``(min, max)`` of ``values[start[i]:stop[i]]`` for every i (each range non-empty).
 
-    Returns ``(lower, upper)`` arrays (m/s) without the speed tolerance.
+    A sparse table: level k holds the extremes of the 2**k values from each index, so a range
+    of c values is covered by the two (overlapping) blocks of level floor(log2 c) at its two
+    ends; min and max are exact, so the result is that of a loop over the range, in a few
+    passes over the queries whatever their lengths.
     """
-    tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
-    t = np.asarray(time_s, dtype=np.float64)
-    if not time_tol_s >= 0.0:
-        raise ValueError(f'time_tol_s = {time_tol_s!r} is invalid: allowed >= 0 s')
+    count = stop - start
+    levels = np.frexp(count.astype(np.float64))[1] - 1          # floor(log2 c), exact
+    lo_table, hi_table = [values], [values]
+    for k in range(1, int(levels.max()) + 1 if count.size else 1):
+        half = 1 << (k - 1)
+        lo, hi = lo_table[-1], hi_table[-1]
+        lo_table.append(np.minimum(lo[:-half], lo[half:]))
+        hi_table.append(np.maximum(hi[:-half], hi[half:]))
+    lo_out = np.empty(count.size)
+    hi_out = np.empty(count.size)
+    for k in np.unique(levels):
+        sel = np.flatnonzero(levels == k)
+        a, b = start[sel], stop[sel] - (1 << int(k))
+        lo_out[sel] = np.minimum(lo_table[k][a], lo_table[k][b])
+        hi_out[sel] = np.maximum(hi_table[k][a], hi_table[k][b])
+    return lo_out, hi_out
+
+
+def _envelope(tt, vt, t, time_tol_s):
+    """:func:`target_envelope` of checked arrays."""
     a = t - time_tol_s
     b = t + time_tol_s
     va = np.interp(a, tt, vt)
@@ -93,13 +111,24 @@ def target_envelope(target_time_s, target_speed_m_per_s, time_s, *,
     i1 = np.searchsorted(tt, b, side='left')     # first knot at or after b
     inside = np.flatnonzero(i1 > i0)
     if inside.size:
-        # min/max of the knots vt[i0:i1] of every window at once: reduceat over the
-        # interleaved (start, stop) pairs (a sentinel knot makes stop == len(vt) valid)
-        pad = np.append(vt, 0.0)
-        edges = np.ravel(np.column_stack((i0[inside], i1[inside])))
-        lo[inside] = np.minimum(lo[inside], np.minimum.reduceat(pad, edges)[::2])
-        hi[inside] = np.maximum(hi[inside], np.maximum.reduceat(pad, edges)[::2])
+        # the knots vt[i0:i1] strictly inside each window
+        k_lo, k_hi = _range_extremes(vt, i0[inside], i1[inside])
+        lo[inside] = np.minimum(lo[inside], k_lo)
+        hi[inside] = np.maximum(hi[inside], k_hi)
     return lo, hi
+
+
+def target_envelope(target_time_s, target_speed_m_per_s, time_s, *,
+                    time_tol_s: float = WLTP_TIME_TOL_S):
+    """Min and max of the piecewise-linear target over ``[t - tol, t + tol]`` for each t.
+
+    Returns ``(lower, upper)`` arrays (m/s) without the speed tolerance.
+    """
+    tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
+    t = np.asarray(time_s, dtype=np.float64)
+    if not time_tol_s >= 0.0:
+        raise ValueError(f'time_tol_s = {time_tol_s!r} is invalid: allowed >= 0 s')
+    return _envelope(tt, vt, t, time_tol_s)
 
 
 def trace_violations(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, *,
@@ -107,16 +136,28 @@ def trace_violations(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
                      time_tol_s: float = WLTP_TIME_TOL_S) -> Tuple[TraceViolation, ...]:
     """Runs of actual samples outside the WLTP tolerance band (module docstring)."""
     t, v = _check(time_s, speed_m_per_s, 'actual')
+    tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
+    _check_tolerances(speed_tol_m_per_s, time_tol_s)
+    return _violations(tt, vt, t, v, np.interp(t, tt, vt), speed_tol_m_per_s, time_tol_s)
+
+
+def _check_tolerances(speed_tol_m_per_s, time_tol_s):
     if not speed_tol_m_per_s >= 0.0:
         raise ValueError(f'speed_tol_m_per_s = {speed_tol_m_per_s!r} is invalid: allowed >= 0')
-    lo, hi = target_envelope(target_time_s, target_speed_m_per_s, t, time_tol_s=time_tol_s)
-    lo = lo - speed_tol_m_per_s
-    hi = hi + speed_tol_m_per_s
+    if not time_tol_s >= 0.0:
+        raise ValueError(f'time_tol_s = {time_tol_s!r} is invalid: allowed >= 0 s')
+
+
+def _violations(tt, vt, t, v, target, speed_tol_m_per_s, time_tol_s):
+    """:func:`trace_violations` of checked arrays; ``target`` is the target at ``t``."""
+    lo, hi = _envelope(tt, vt, t, time_tol_s)
+    lo -= speed_tol_m_per_s
+    hi += speed_tol_m_per_s
     excess = np.where(v > hi, v - hi, np.where(v < lo, v - lo, 0.0))
     bad = excess != 0.0
+    if not bad.any():
+        return ()
     period = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    target = np.interp(t, np.asarray(target_time_s, float),
-                       np.asarray(target_speed_m_per_s, float))
     out = []
     edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.astype(np.int8), [0]))))
     for start, stop in zip(edges[::2], edges[1::2]):       # run = [start, stop)
@@ -135,10 +176,11 @@ def trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, *,
     """RMS and maximum of ``actual - target(t)`` and the trace violations."""
     tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
     t, v = _check(time_s, speed_m_per_s, 'actual')
-    err = v - np.interp(t, tt, vt)
+    _check_tolerances(speed_tol_m_per_s, time_tol_s)
+    target = np.interp(t, tt, vt)
+    err = v - target
     k = int(np.argmax(np.abs(err)))
     return TraceReport(
         rms_error_m_per_s=float(np.sqrt(np.mean(err * err))),
         max_error_m_per_s=float(abs(err[k])), max_error_time_s=float(t[k]),
-        violations=trace_violations(tt, vt, t, v, speed_tol_m_per_s=speed_tol_m_per_s,
-                                    time_tol_s=time_tol_s))
+        violations=_violations(tt, vt, t, v, target, speed_tol_m_per_s, time_tol_s))

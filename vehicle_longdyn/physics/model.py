@@ -250,13 +250,29 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     else:
         rows = K.run(p, tab, s, cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                      cycle.road_grade, dt, n_steps, every, out)
-    return result_from_rows(out[:rows], physics_rate_hz, energy_terms(p, s, stored0))
+    return result_from_rows(out[:rows], physics_rate_hz, energy_terms(p, s, stored0), every)
 
 
-def result_from_rows(out, physics_rate_hz: float, energy: dict) -> SimResult:
-    """A :class:`SimResult` of the kernel's output rows (:func:`kernel.record`)."""
-    # the time of step n is n / physics_rate_hz, correctly rounded (n * dt carries float noise)
-    time_s = np.rint(out[:, 0] * physics_rate_hz) / physics_rate_hz
+def result_from_rows(out, physics_rate_hz: float, energy: dict,
+                     out_every: int = 0) -> SimResult:
+    """A :class:`SimResult` of the kernel's output rows (:func:`kernel.record`).
+
+    The time of step n is ``n / physics_rate_hz``, correctly rounded (the rows' ``n * dt``
+    carries float noise). ``out_every`` > 0 says the rows are every ``out_every`` steps from
+    step 0 (the kernel's and the stepper's loops: outputs fall exactly on the output grid);
+    the times are then the grid's, the same numbers without a pass over the rows' time column
+    (a strided read of the whole block); a block whose first or last row is not on that grid
+    gets its times from the rows.
+    """
+    n = out.shape[0]
+    time_s = None
+    if out_every > 0 and n > 0 and np.rint(out[0, 0] * physics_rate_hz) == 0.0 \
+            and np.rint(out[n - 1, 0] * physics_rate_hz) == (n - 1) * out_every:
+        time_s = np.arange(n, dtype=np.float64)
+        time_s *= out_every
+        time_s /= physics_rate_hz
+    if time_s is None:
+        time_s = np.rint(out[:, 0] * physics_rate_hz) / physics_rate_hz
     return SimResult(time_s=time_s, speed_m_per_s=out[:, 1], wheel_speed_rad_per_s=out[:, 2],
                      tractive_force_n=out[:, 3], slip=out[:, 4], engine_speed_rad_per_s=out[:, 5],
                      gear=out[:, 6].astype(np.int64), distance_m=out[:, 7],
