@@ -138,6 +138,11 @@ def test_envelope_equals_a_loop_over_the_window_s_knots(seed):
         lo, hi = target_envelope(tt, vt, t, time_tol_s=tol)
         lo_ref, hi_ref = _envelope_by_loop(tt, vt, t, tol)
         assert np.array_equal(lo, lo_ref) and np.array_equal(hi, hi_ref), tol
+        # samples in any order, repeated: each keeps its own window
+        shuffled = rng.permutation(np.concatenate([t, t[:5]]))
+        lo, hi = target_envelope(tt, vt, shuffled, time_tol_s=tol)
+        lo_ref, hi_ref = _envelope_by_loop(tt, vt, shuffled, tol)
+        assert np.array_equal(lo, lo_ref) and np.array_equal(hi, hi_ref), tol
 
 
 def test_report_and_violations_agree_on_a_dense_trace():

@@ -22,6 +22,7 @@ from typing import Tuple
 import numpy as np
 
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
+from vehicle_longdyn.physics.layout import jit
 
 WLTP_SPEED_TOL_M_PER_S = 2.0 * KM_PER_H_TO_M_PER_S
 WLTP_TIME_TOL_S = 1.0
@@ -73,48 +74,60 @@ def _check(time_s, speed, name):
     return t, v
 
 
-def _range_extremes(values, start, stop):
-    """``(min, max)`` of ``values[start[i]:stop[i]]`` for every i (each range non-empty).
+@jit
+def _widen_by_knots(tt, vt, t, tol, lo, hi, queue_lo, queue_hi):
+    """Widen ``lo[i]`` / ``hi[i]`` to the least / greatest knot ``vt[k]`` with ``tt[k]``
+    strictly inside ``(t[i] - tol, t[i] + tol)``; ``t`` non-decreasing.
 
-    A sparse table: level k holds the extremes of the 2**k values from each index, so a range
-    of c values is covered by the two (overlapping) blocks of level floor(log2 c) at its two
-    ends; min and max are exact, so the result is that of a loop over the range, in a few
-    passes over the queries whatever their lengths.
+    One pass: the windows slide forwards, so the knots inside are a range whose two ends only
+    advance (entering at ``t + tol``, leaving at ``t - tol``), and its extremes are the heads
+    of two monotonic queues (``queue_lo`` / ``queue_hi``, scratch of the knots' count): every
+    knot enters and leaves each queue once, whatever a window holds.
     """
-    count = stop - start
-    levels = np.frexp(count.astype(np.float64))[1] - 1          # floor(log2 c), exact
-    lo_table, hi_table = [values], [values]
-    for k in range(1, int(levels.max()) + 1 if count.size else 1):
-        half = 1 << (k - 1)
-        lo, hi = lo_table[-1], hi_table[-1]
-        lo_table.append(np.minimum(lo[:-half], lo[half:]))
-        hi_table.append(np.maximum(hi[:-half], hi[half:]))
-    lo_out = np.empty(count.size)
-    hi_out = np.empty(count.size)
-    for k in np.unique(levels):
-        sel = np.flatnonzero(levels == k)
-        a, b = start[sel], stop[sel] - (1 << int(k))
-        lo_out[sel] = np.minimum(lo_table[k][a], lo_table[k][b])
-        hi_out[sel] = np.maximum(hi_table[k][a], hi_table[k][b])
-    return lo_out, hi_out
+    n = tt.shape[0]
+    first = 0            # first knot strictly after t - tol
+    end = 0              # first knot at or after t + tol
+    h_lo = e_lo = h_hi = e_hi = 0
+    for i in range(t.shape[0]):
+        b = t[i] + tol
+        while end < n and tt[end] < b:
+            x = vt[end]
+            while e_lo > h_lo and vt[queue_lo[e_lo - 1]] >= x:
+                e_lo -= 1
+            queue_lo[e_lo] = end
+            e_lo += 1
+            while e_hi > h_hi and vt[queue_hi[e_hi - 1]] <= x:
+                e_hi -= 1
+            queue_hi[e_hi] = end
+            e_hi += 1
+            end += 1
+        a = t[i] - tol
+        while first < n and tt[first] <= a:
+            first += 1
+        while h_lo < e_lo and queue_lo[h_lo] < first:
+            h_lo += 1
+        while h_hi < e_hi and queue_hi[h_hi] < first:
+            h_hi += 1
+        if h_lo < e_lo and b == b:         # (a NaN time has no window)
+            lo[i] = min(lo[i], vt[queue_lo[h_lo]])
+            hi[i] = max(hi[i], vt[queue_hi[h_hi]])
 
 
 def _envelope(tt, vt, t, time_tol_s):
     """:func:`target_envelope` of checked arrays."""
-    a = t - time_tol_s
-    b = t + time_tol_s
-    va = np.interp(a, tt, vt)
-    vb = np.interp(b, tt, vt)
+    va = np.interp(t - time_tol_s, tt, vt)      # the target at both ends of each window
+    vb = np.interp(t + time_tol_s, tt, vt)
     lo = np.minimum(va, vb)
     hi = np.maximum(va, vb)
-    i0 = np.searchsorted(tt, a, side='right')    # first knot strictly after a
-    i1 = np.searchsorted(tt, b, side='left')     # first knot at or after b
-    inside = np.flatnonzero(i1 > i0)
-    if inside.size:
-        # the knots vt[i0:i1] strictly inside each window
-        k_lo, k_hi = _range_extremes(vt, i0[inside], i1[inside])
-        lo[inside] = np.minimum(lo[inside], k_lo)
-        hi[inside] = np.maximum(hi[inside], k_hi)
+    order = None
+    if t.size > 1 and not np.all(t[1:] >= t[:-1]):
+        order = np.argsort(t, kind='stable')     # the one pass wants the windows in order
+        t, lo, hi = t[order], lo[order], hi[order]
+    queues = np.empty((2, tt.size), dtype=np.int64)
+    _widen_by_knots(np.ascontiguousarray(tt), np.ascontiguousarray(vt),
+                    np.ascontiguousarray(t), float(time_tol_s), lo, hi, queues[0], queues[1])
+    if order is not None:
+        lo[order], hi[order] = lo.copy(), hi.copy()
     return lo, hi
 
 

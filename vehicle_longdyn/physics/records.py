@@ -121,26 +121,29 @@ class PedalCycle:
             if len(arr) != n:
                 raise InputError(f'pedal cycle column {name!r} has {len(arr)} samples, '
                                  f'time has {n}')
+        # each check is one reduction over a column; the offending sample is looked up only
+        # when it fails (a driven cycle's five columns are checked on every drive_cycle)
         for name in ('time_s', 'throttle', 'brake', 'road_grade'):
-            bad = np.flatnonzero(~np.isfinite(arrays[name]))
-            if bad.size:
+            arr = arrays[name]
+            if not (np.isfinite(arr.min()) and np.isfinite(arr.max())):   # a NaN or an inf
+                bad = np.flatnonzero(~np.isfinite(arr))
                 raise InputError(f'{name} is not finite at sample {bad[0]}', int(bad[0]))
         t = arrays['time_s']
         if t[0] < 0:
             raise InputError(f'time must start at >= 0 s, got {t[0]:g}', 0)
-        bad = np.flatnonzero(np.diff(t) <= 0)
-        if bad.size:
+        if n > 1 and not (t[1:] > t[:-1]).all():
+            bad = np.flatnonzero(np.diff(t) <= 0)
             raise InputError(f'time must increase strictly: sample {bad[0] + 1} at '
                              f'{t[bad[0] + 1]:g} s follows {t[bad[0]]:g} s', int(bad[0] + 1))
         for name, lo, hi in (('throttle', 0.0, 1.0), ('brake', 0.0, 1.0),
                              ('road_grade', -MAX_ABS_GRADE, MAX_ABS_GRADE)):
             arr = arrays[name]
-            bad = np.flatnonzero((arr < lo) | (arr > hi))
-            if bad.size:
+            if arr.min() < lo or arr.max() > hi:
+                bad = np.flatnonzero((arr < lo) | (arr > hi))
                 raise InputError(f'{name} = {arr[bad[0]]:g} at sample {bad[0]} is out of range: '
                                  f'allowed {lo:g}..{hi:g}', int(bad[0]))
-        bad = np.flatnonzero(arrays['gear'] < 0)
-        if bad.size:
+        if arrays['gear'].min() < 0:
+            bad = np.flatnonzero(arrays['gear'] < 0)
             raise InputError(f'gear = {arrays["gear"][bad[0]]} at sample {bad[0]} is out of '
                              'range: allowed 0 (neutral) or a forward gear', int(bad[0]))
 
