@@ -55,3 +55,37 @@ def test_user_file_and_errors(tmp_path):
     with pytest.raises(CsvError, match=r"unknown speed cycle; did you mean 'wltc_class3b'\? "
                                        r'\(allowed .*wltc_class3b'):
         load_speed_cycle('wltc_class9')
+
+
+def _by_hand(path):
+    """The two columns of a cycle CSV read with the csv module."""
+    import csv
+    with open(path, newline='') as f:
+        rows = list(csv.DictReader(f))
+    return (np.array([float(r['time_s']) for r in rows]),
+            np.array([float(r['speed_m_per_s']) for r in rows]))
+
+
+@pytest.mark.parametrize('name', ['udds', 'hwfet'])
+def test_a_shipped_cycle_read_again_is_the_file_and_the_caller_s_own(name):
+    # a shipped cycle is parsed once per process: every load is the file's numbers, and each
+    # caller gets arrays of its own (changing them changes no later load)
+    t_ref, v_ref = _by_hand(speed_cycle_path(name))
+    for _ in range(3):
+        time_s, speed = load_speed_cycle(name)
+        assert np.array_equal(time_s, t_ref) and np.array_equal(speed, v_ref)
+        time_s[:] = -1.0
+        speed *= 7.0
+
+
+def test_a_changed_shipped_cycle_is_read_again(tmp_path, monkeypatch):
+    from vehicle_longdyn.io import cycles
+    monkeypatch.setattr(cycles, 'cycles_dir', lambda: str(tmp_path))
+    path = tmp_path / 'mine.csv'
+    path.write_text('time_s,speed_m_per_s\n0,0\n1,2\n')
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 2.0]
+    path.write_text('time_s,speed_m_per_s\n0,0\n1,2\n2,5.5\n')
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 2.0, 5.5]
+    path.write_text('time_s,speed_m_per_s\n0,0\n1,-2\n2,5.5\n')
+    with pytest.raises(CsvError, match='speed_m_per_s = -2 is out of range'):
+        load_speed_cycle('mine')

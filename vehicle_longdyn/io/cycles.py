@@ -83,6 +83,35 @@ def load_speed_cycle(name_or_path: str) -> Tuple[np.ndarray, np.ndarray]:
         150 m/s (km/h by mistake).
     """
     path = speed_cycle_path(name_or_path)
+    key = _shipped_key(path)
+    known = _SHIPPED_PARSED.get(path) if key is not None else None
+    if known is not None and known[0] == key:
+        return known[1].copy(), known[2].copy()
+    time_s, speed = _parse_speed_cycle(path)
+    if key is not None:
+        _SHIPPED_PARSED[path] = (key, time_s.copy(), speed.copy())
+    return time_s, speed
+
+
+#: shipped cycle file -> (its stat key, time_s, speed_m_per_s): a shipped cycle is parsed once
+#: per process (1.5 ms for UDDS; ``drive_cycle(config, 'udds')`` looks it up on every call);
+#: a file whose size or modification time changed is parsed again
+_SHIPPED_PARSED: dict = {}
+
+
+def _shipped_key(path: str):
+    """``(inode, size, mtime_ns)`` of a file among the shipped cycles, else None."""
+    if os.path.dirname(os.path.abspath(path)) != cycles_dir():
+        return None
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _parse_speed_cycle(path: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Read and check a speed-cycle CSV (the errors of :func:`load_speed_cycle`)."""
     values, lines = _parse_table(path, SPEED_COLUMNS, (), time_column='time_s')
     time_s = np.asarray(values['time_s'], dtype=np.float64)
     speed = np.asarray(values['speed_m_per_s'], dtype=np.float64)
