@@ -333,11 +333,16 @@ def _push_per_mass(c):
     drag = f2 * w * w
     rl = c.road_load
     if rl.mode == 'coefficients' and rl.f1_n_per_m_per_s < 0.0:
-        # F0 + F1 v + F2 (v - w)|v - w| with F1 < 0: below w at least F0 + F1 w - F2 w^2,
-        # above it at least its vertex value F0 + F1 w - F1^2 / (4 F2)
+        # (F0 + F1 v) cos(theta) + F2 (v - w)|v - w| with F1 < 0 (the rolling part turns with
+        # the grade, k = cos(theta) from cos(theta_max) to 1): below w at least
+        # k (F0 + F1 w) - F2 w^2, above it at least its vertex value
+        # k (F0 + F1 w) - k^2 F1^2 / (4 F2); concave in k, so least at one of its ends
         f0, f1 = rl.f0_n, rl.f1_n_per_m_per_s
-        vertex = f1 * f1 / (4.0 * f2) if f2 > 0.0 else math.inf
-        drag = max(drag - f0 - f1 * w, vertex - f0 - f1 * w, 0.0)
+        push = 0.0
+        for k in (math.cos(theta), 1.0):
+            vertex = (k * f1) ** 2 / (4.0 * f2) if f2 > 0.0 else math.inf
+            push = max(push, drag - k * (f0 + f1 * w), vertex - k * (f0 + f1 * w))
+        drag = push
     return env.gravity_m_per_s2 * math.sin(theta) + drag / veh.mass_kg
 
 

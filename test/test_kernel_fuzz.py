@@ -256,3 +256,205 @@ def test_a_crossing_without_dry_friction_keeps_the_force_finite():
     # (f1 g |v| dt <= 0.01 30 0.12 0.01 = 3.6e-4 m/s)
     assert abs(sim.state.speed_m_per_s - (0.1 - 30.0 / math.sqrt(2.0) * 0.01)) <= 3.6e-4
     assert sim.state.tractive_force_n == pytest.approx(0.0, abs=1e-9)
+
+
+# ---- a negative source torque at zero wheel speed (the soak's fuzz: "speed above the power
+# bound": an engaged engine at 0 rpm drove a 10.9 kg car to -107,409 m/s in one step) -------
+def _dead_engine_car(tyre, torque_nm):
+    """The sedan engaged in first at rest, its engine at 0 rpm (idle and launch 0) with a
+    full-load curve of ``torque_nm`` everywhere (a negative one: an engine that only brakes),
+    no rolling resistance, no brake."""
+    c = load_config('sedan')
+    return dataclasses.replace(
+        c, engine=dataclasses.replace(c.engine, idle_rpm=0.0, launch_rpm=0.0, fuel_model='none',
+                                      part_throttle='linear', wot_torque_poly=(),
+                                      wot_speeds_rpm=(0.0, 6000.0),
+                                      wot_torques_nm=(torque_nm, torque_nm)),
+        rolling_resistance=dataclasses.replace(c.rolling_resistance, f0=0.0),
+        tyre=dataclasses.replace(c.tyre, model=tyre),
+        initial=dataclasses.replace(c.initial, speed_m_per_s=0.0, gear=1))
+
+
+def _first_gear_m_eq(c):
+    """m_eq = m + (J_front + J_rear + J_output i_f^2 + J_engine n^2) / r^2, n = i_1 i_f."""
+    n = c.gearbox.ratios[0] * c.gearbox.final_drive
+    return c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
+                                + c.wheels.rear_axle_inertia_kg_m2
+                                + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+                                + c.engine.inertia_kg_m2 * n * n) / c.vehicle.wheel_radius_m ** 2
+
+
+@pytest.mark.parametrize('tyre', ['rigid', 'magic_formula', 'brush'])
+@pytest.mark.parametrize('grade', [0.0, -0.01, 0.05])
+def test_a_braking_engine_at_rest_holds_the_car(tyre, grade):
+    """Full throttle on an engine whose torque is -100 N m at 0 rpm: reverse flow through first
+    gear gives n T / eta' = 14.145 x 100 / 0.88 = 1607 N m at the wheels, 5185 N at the road,
+    against at most 1400 x 9.81 x 0.05 = 687 N of gravity: the car stays at rest, the engine
+    holding it with no more than its 100 N m (it drove backward at -0.029 m/s after one 10 ms
+    step, on the flat)."""
+    c = _dead_engine_car(tyre, -100.0)
+    sim = Simulator(c, 100.0)
+    for _ in range(50):
+        sim.advance(1, 1.0, 0.0, 1, grade)
+        s = sim.state
+        # slip tyres: the body creeps on the locked driven wheels' slip, as on a friction brake
+        creep = 0.0 if tyre == 'rigid' else 0.05
+        assert abs(s.speed_m_per_s) <= creep
+        assert abs(s.engine_torque_nm) <= 100.0 * (1.0 + 1e-12)   # within its capacity
+        assert s.speed_m_per_s * grade <= 0.0          # never against gravity's pull
+        assert s.front_wheel_speed_rad_per_s == 0.0 or c.vehicle.driven_axle != 'front'
+    if tyre == 'rigid':
+        assert s.speed_m_per_s == 0.0 and s.distance_m == 0.0
+
+
+def test_a_braking_engine_too_weak_to_hold_opposes_the_roll_back():
+    """Rigid tyre, -10 N m at 0 rpm (n T / eta' / r = 518.5 N at the road) up a 30 % grade:
+    gravity m g sin(theta) = 1400 x 9.81 x 0.3 / sqrt(1.09) = 3946 N rolls the car back, and
+    the engine's torque acts against that motion as dry friction: by hand
+    v1 = -dt (m g sin(theta) - 518.5 N) / m_eq after one 10 ms step (it pushed the car back:
+    -dt (3946 + 518.5) / m_eq)."""
+    c = _dead_engine_car('rigid', -10.0)
+    n = c.gearbox.ratios[0] * c.gearbox.final_drive
+    r = c.vehicle.wheel_radius_m
+    cap_n = n * 10.0 / c.driveline.efficiency_reverse / r
+    pull_n = c.vehicle.mass_kg * 9.81 * 0.3 / math.sqrt(1.09)
+    assert cap_n == pytest.approx(518.5, abs=0.1) and pull_n == pytest.approx(3946.4, abs=0.1)
+    sim = Simulator(c, 100.0)
+    sim.advance(1, 1.0, 0.0, 1, 0.3)
+    assert sim.state.speed_m_per_s == pytest.approx(-0.01 * (pull_n - cap_n) / _first_gear_m_eq(c),
+                                                    rel=1e-9)
+    assert sim.state.engine_torque_nm == pytest.approx(10.0, rel=1e-9)   # against the roll-back
+
+
+# ---- the static rolling resistance of a step from rest (the soak's fuzz: a 1e6 kg car in a
+# 100 m/s tail wind started at 1.7 m/s^2 instead of 1.6: sgn(0) = 0 gave no F0) ---------------
+def _wind_car(tyre, wind_m_per_s):
+    """The sedan at rest in neutral, no brake, f0 0.015, f1 0, air 1.2 kg/m^3 and a tail
+    wind: it is pushed by c w^2 = 1/2 rho Cd A w^2 against the static rolling resistance
+    A = f0 m g."""
+    c = load_config('sedan')
+    return dataclasses.replace(
+        c, rolling_resistance=dataclasses.replace(c.rolling_resistance, f0=0.015, f1_s_per_m=0.0),
+        environment=dataclasses.replace(c.environment, air_density_kg_per_m3=1.2,
+                                        wind_speed_m_per_s=wind_m_per_s),
+        tyre=dataclasses.replace(c.tyre, model=tyre),
+        initial=dataclasses.replace(c.initial, speed_m_per_s=0.0, gear=0))
+
+
+@pytest.mark.parametrize('tyre', ['rigid', 'magic_formula', 'brush'])
+def test_a_car_pushed_off_from_rest_meets_its_rolling_resistance(tyre):
+    """A 30 m/s tail wind pushes c w^2 = 0.5 x 1.2 x 0.3 x 2.2 x 900 = 356.4 N, beyond
+    A = 0.015 x 1400 x 9.81 = 206.0 N: by hand v1 = dt (c w^2 - A) / m_eq after one 10 ms step
+    (without the rolling resistance in that first step: dt c w^2 / m_eq, 2.4x as fast), and
+    the rolling loss A v1 / 2 dt booked."""
+    c = _wind_car(tyre, 30.0)
+    push, a = 0.5 * 1.2 * 0.3 * 2.2 * 900.0, 0.015 * 1400.0 * 9.81
+    assert push == pytest.approx(356.4) and a == pytest.approx(206.0, abs=0.1)
+    r = c.vehicle.wheel_radius_m
+    m_eq = c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
+                                + c.wheels.rear_axle_inertia_kg_m2
+                                + c.gearbox.output_inertia_kg_m2 * c.gearbox.final_drive ** 2
+                                ) / r ** 2
+    sim = Simulator(c, 100.0)
+    sim.advance(1, 0.0, 0.0, 0, 0.0)
+    rel = 1e-9 if tyre == 'rigid' else 1e-3      # slip tyres: wheels a little off r w = v
+    assert sim.state.speed_m_per_s == pytest.approx(0.01 * (push - a) / m_eq, rel=rel)
+    if tyre == 'rigid':     # the loss booked: A at the step's mid-point speed, A v1 / 2 dt
+        v1 = sim.state.speed_m_per_s
+        assert sim.energy()['rolling'] == pytest.approx(a * 0.5 * v1 * 0.01, rel=1e-9)
+
+
+@pytest.mark.parametrize('tyre', ['rigid', 'magic_formula', 'brush'])
+def test_a_push_within_the_rolling_resistance_does_not_start_the_car(tyre):
+    """The EV at rest in gear, throttle 0.009: 0.98 x 0.98 x 9 x 310 x 0.009 / 0.334 =
+    72.2 N at the road, half the static rolling resistance f0 m g = 0.008 x 1850 x 9.81 =
+    145.2 N. The car stays at rest (the hold test refuses any drive torque above the brakes,
+    and the step from rest then took no rolling resistance: it crept off at 72 N)."""
+    c = load_config('ev')
+    c = dataclasses.replace(c, tyre=dataclasses.replace(c.tyre, model=tyre))
+    drive = 0.98 * 0.98 * 9.0 * 310.0 * 0.009 / 0.334
+    assert drive == pytest.approx(72.2, abs=0.1) and drive < 0.5 * 145.3
+    sim = Simulator(c, 1000.0)
+    for _ in range(100):
+        sim.advance(10, 0.009, 0.0, 1, 0.0)
+        if tyre == 'rigid':
+            assert sim.state.speed_m_per_s == 0.0
+        else:                  # the body held; the driven wheels creep on the tyre's slip
+            assert abs(sim.state.speed_m_per_s) <= 1e-12
+    if tyre == 'rigid':
+        assert sim.state.distance_m == 0.0
+
+
+# ---- the motor's power limit over a step (the soak's fuzz: a 100 W, 1e5 N m motor of
+# 100 kg m^2 spun to 10 rad/s in neutral in one 10 ms step, 5,000 J from 100 W) ---------------
+def _free_motor_ev(max_torque_nm, max_power_w, inertia_kg_m2):
+    c = load_config('ev')
+    return dataclasses.replace(c, motor=dataclasses.replace(
+        c.motor, max_torque_nm=max_torque_nm, max_power_w=max_power_w,
+        inertia_kg_m2=inertia_kg_m2))
+
+
+@pytest.mark.parametrize('throttle', [1.0, 0.5])
+def test_a_free_motor_spins_up_on_its_power_limit(throttle):
+    """In neutral the rotor alone takes the motor's torque: J w' = th min(T_max, P / w). By
+    hand, from rest: th T_max up to the base speed w_b = P / T_max = 1e-3 rad/s, reached at
+    t_b = J w_b / (th T_max), then constant power, w(t)^2 = w_b^2 + 2 th P (t - t_b) / J: after
+    one 10 ms step 0.1414 rad/s at full throttle (it was 10 rad/s), and on that curve after
+    every step; the energy the source gave is the rotor's 1/2 J w^2, within th P t."""
+    c = _free_motor_ev(1e5, 100.0, 100.0)
+    j, p_w, t_max = 100.0, 100.0 * throttle, 1e5 * throttle
+    w_b = 100.0 / 1e5
+    t_b = j * w_b / t_max
+    sim = Simulator(c, 100.0)
+    for k in range(1, 101):
+        sim.advance(1, throttle, 0.0, 0, 0.0)
+        t = 0.01 * k
+        want = math.sqrt(w_b ** 2 + 2.0 * p_w * (t - t_b) / j)
+        assert sim.state.engine_speed_rad_per_s == pytest.approx(want, rel=1e-12), k
+        assert sim.energy()['source'] == pytest.approx(0.5 * j * want ** 2, rel=1e-12)
+        assert sim.energy()['source'] <= p_w * t
+    if throttle == 1.0:
+        assert want == pytest.approx(math.sqrt(2.0), rel=1e-5)     # 1 s of 100 W into 100 kg m^2
+
+
+def test_a_free_motor_below_its_base_speed_keeps_its_torque():
+    """The EV's motor (310 N m, 150 kW: base speed 483.9 rad/s) on a 0.06 kg m^2 rotor: the
+    constant torque for 0.0937 s, w = T t / J (51.67 rad/s a step), then the power curve
+    w^2 = w_b^2 + 2 P (t - t_b) / J: the step that crosses the base speed splits there."""
+    c = _free_motor_ev(310.0, 150000.0, 0.06)
+    w_b = 150000.0 / 310.0
+    t_b = 0.06 * w_b / 310.0
+    sim = Simulator(c, 100.0)
+    for k in range(1, 16):
+        sim.advance(1, 1.0, 0.0, 0, 0.0)
+        t = 0.01 * k
+        want = 310.0 * t / 0.06 if t <= t_b else math.sqrt(w_b ** 2 + 2.0 * 150000.0 * (t - t_b)
+                                                           / 0.06)
+        assert sim.state.engine_speed_rad_per_s == pytest.approx(want, rel=1e-12), k
+    assert want > w_b      # the last steps ran on the power curve
+
+
+# ---- the Magic Formula at a vanishing tyre load (the soak's fuzz: NaN in every state) --------
+def test_the_magic_formula_at_a_vanishing_load_stays_finite():
+    """A tyre with D = a2 Fz (a2 6e-206) and BCD = a3 Fz^2 (a3 1e3) under 7.9e-25 N (gravity
+    1e-30 m/s^2): B = BCD / (C D) = 1.3e181, so (B X)^2 overflowed and the slope came out
+    inf / inf = NaN. By hand, the limit B -> inf: F = D sin(C pi / 2) sgn(S) at any slip, the
+    slope 100 BCD at S = 0 and 0 (to below 1e-300) elsewhere."""
+    from vehicle_longdyn.io.config import config_from_flat
+    from vehicle_longdyn.physics import tyres
+    from vehicle_longdyn.physics.model import pack
+    c = config_from_flat({'tyre.mf_a1': 0.0, 'tyre.mf_a2': 6.051440589684095e-206,
+                          'tyre.mf_a3': 1e3, 'tyre.mf_a4': 0.0, 'tyre.mf_a5': 0.0,
+                          'tyre.mf_a6': 0.0, 'tyre.mf_a7': 0.0, 'tyre.mf_a8': 0.0,
+                          'tyre.mf_c': 1.0}, load_config('sedan'))
+    p, _ = pack(c)
+    fz = 7.933643955295076e-25
+    fzk = fz / 1000.0
+    d, bcd = 6.051440589684095e-206 * fzk, 1e3 * fzk * fzk
+    assert bcd / d > 1e180
+    for slip in (-1.0, -0.2, -1e-9, 1e-9, 0.05, 1.0):
+        f, k = tyres.tyre_force_slope(p, slip, fz)
+        assert f == pytest.approx(math.copysign(d, slip), rel=1e-12)      # sin(pi / 2) = 1
+        assert 0.0 <= k <= 1e-300
+    f, k = tyres.tyre_force_slope(p, 0.0, fz)
+    assert f == 0.0 and k == pytest.approx(100.0 * bcd, rel=1e-12)

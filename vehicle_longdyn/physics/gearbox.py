@@ -13,7 +13,7 @@ from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.layout import jit, PARAMS
 from vehicle_longdyn.physics.sources import common as SC
-from vehicle_longdyn.physics.sources import source_torque_in_step
+from vehicle_longdyn.physics.sources import free_speed
 from vehicle_longdyn.physics.tyres import common as TC
 
 (N_GEARS, RATIO_OFFSET, FINAL_DRIVE, AUTO, UPSHIFT, DOWNSHIFT, SHIFT_OFFSET,
@@ -184,7 +184,7 @@ def gear_logic(p, tab, s, gear_cmd, throttle, dt):
             left = s[ST.SHIFT_LEFT]
             we += (target_we - we) * min(1.0, dt / left) if left > 0.0 else target_we - we
         elif ie > 0.0:
-            we += dt * source_torque_in_step(p, tab, s, throttle, 0.0, we, 0.0, 0.0) / ie
+            we = free_speed(p, tab, s, throttle, we, ie, dt)
         else:
             we = p[SC.IDLE]
         we = min(max(we, p[SC.IDLE]), p[SC.MAX_SPEED])   # a running engine never idles lower

@@ -201,12 +201,14 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
         k_rr = 0.0
         k_aero = 0.0
 
+    # a step from rest: the static rolling resistance (f_rr is 0 at v = 0) as dry friction
+    a_rest = p[RL.A_N] * cth if v == 0.0 else 0.0
     if p[TC.MODEL] == TY.RIGID_ID:
         rigid_step(p, tab, s, dt, tw, jpt, ja + jo, b_driven + b_other, f_res, f_rr, f_aero,
-                   f_grade, tsrc, n, k_rr, k_aero)
+                   f_grade, tsrc, n, k_rr, k_aero, a_rest)
     else:
         slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
-                  f_aero, f_grade, tsrc, n, k_rr, k_aero)
+                  f_aero, f_grade, tsrc, n, k_rr, k_aero, a_rest)
 
     # ---- coming to rest ----
     v1 = s[ST.V]

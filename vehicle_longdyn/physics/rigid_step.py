@@ -83,14 +83,18 @@ def dry_and_viscous(tw, drag_d, drag_k, w0):
     ``(t_in, c_dry, c_src)``: ``t_in`` the torque applied as given (the source's torque with
     the explicit part ``- K w0`` of the viscous drag; the implicit part is the inertia
     ``K dt`` the caller adds), ``c_dry`` the dry-friction capacity of the drag ``D`` and
-    ``c_src`` that of an absorbing source (a source torque that brakes a forward-turning
-    wheel: engine braking, regeneration). Dry friction stops a wheel and never reverses it
-    within a step, as the brakes (3.8); a torque that only dissipates cannot add energy.
+    ``c_src`` that of an absorbing source: a negative source torque (engine braking,
+    regeneration, an engine's friction or a negative map torque) opposes the motion whichever
+    way the wheel turns, and holds it at rest, as a brake does. Dry friction stops a wheel and
+    never reverses it within a step (3.8); a torque that only dissipates cannot add energy.
+    Taken as given at zero or backward wheel speed, a negative torque drove a car at rest
+    backward (an engaged engine at 0 rpm with a map torque of -5e6 N m at the wheels took a
+    10.9 kg car to -107,409 m/s in one step).
     """
     sgn = 1.0 if w0 > 0.0 else (-1.0 if w0 < 0.0 else 0.0)
     t_src = tw + drag_d * sgn + drag_k * w0
     c_src = 0.0
-    if t_src < 0.0 and w0 > 0.0:
+    if t_src < 0.0:
         c_src = -t_src
         t_src = 0.0
     return t_src - drag_k * w0, drag_d, c_src
@@ -108,13 +112,16 @@ def dry_share(applied, capacity):
 
 @jit
 def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
-               n, k_rr, k_aero):
+               n, k_rr, k_aero, a_rest):
     """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132).
 
     The driveline's viscous drag is implicit (it adds ``K dt / r^2`` to the mass of the step),
     its dry drag and an absorbing source torque act with the brakes as dry friction
     (:func:`dry_and_viscous`). ``k_rr``, ``k_aero``: the road load's speed slopes taken
-    implicitly (0: explicit), as mass ``dt k``.
+    implicitly (0: explicit), as mass ``dt k``. ``a_rest``: the static rolling resistance
+    ``A cos(theta)`` of a step that starts at rest and is not held (``f_rr`` is 0 there, sgn
+    0): dry friction against the push with the brakes (without it a car pushed off by a tail
+    wind started with no rolling resistance for a step).
     """
     m = p[VH.MASS]
     r = p[VH.RADIUS]
@@ -131,9 +138,18 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
     elif v < 0.0:
         f_brake = -f_brake_cap
     else:
-        # at rest but not held: the brake opposes the net push up to its capacity
+        # at rest but not held: the brake and the static rolling resistance oppose the net
+        # push up to their capacity, shared by capacity; beyond it the car starts against both
         push = f_drive - f_res
-        f_brake = min(f_brake_cap, abs(push)) * (1.0 if push > 0.0 else -1.0)
+        cap = f_brake_cap + a_rest
+        f_dry = min(cap, abs(push)) * (1.0 if push > 0.0 else -1.0)
+        if a_rest > 0.0:
+            a_now = f_dry * (a_rest / cap)
+            f_rr += a_now
+            f_res += a_now
+            f_brake = f_dry - a_now
+        else:
+            f_brake = f_dry
     dv = dt * (f_drive - f_brake - f_res) / m_eff
     v_lim = p[SC.MAX_SPEED] * r / n if n > 0.0 else 0.0
     limited = False

@@ -182,7 +182,7 @@ def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f
 
 @jit
 def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
-              f_grade, tsrc, n, k_rr, k_aero):
+              f_grade, tsrc, n, k_rr, k_aero, a_rest):
     """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.
 
     A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
@@ -195,7 +195,9 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
     axle is re-solved on its kinematic slip without lag, and if the force still opposes the
     slip at the end, on the chord ``F0 / S``, which tends to zero with the slip. ``k_rr``,
     ``k_aero``: the road load's speed slopes taken implicitly (0: explicit), as mass ``dt k``
-    of the body.
+    of the body. ``a_rest``: the static rolling resistance ``A cos(theta)`` of a step that
+    starts at rest (``f_rr`` is 0 there, sgn 0): it acts on the body against the motion the
+    step starts, or holds the body if it stops that motion.
     """
     m = p[VH.MASS] + dt * (k_rr + k_aero)
     r = p[VH.RADIUS]
@@ -259,6 +261,19 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
         dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
             m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
             g1_f0, g1_kw, g1_kv, b_d, b_o)
+    if a_rest > 0.0 and v == 0.0 and dv != 0.0:
+        # from rest: the static rolling resistance against the motion the step starts; if it
+        # stops that motion it holds the body (dv affine in the resistance: dv = 0)
+        f_try = f_res + math.copysign(a_rest, dv)
+        c = _solve_driven(m, r, dt, tw, drag_d, drag_k, f_try, awd, w0, w1, j0, j1, g0_f0,
+                          g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+        if c[0] * dv <= 0.0 and c[0] != dv:
+            f_try = f_res + (f_try - f_res) * (dv / (dv - c[0]))
+            c = _solve_driven(m, r, dt, tw, drag_d, drag_k, f_try, awd, w0, w1, j0, j1,
+                              g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o)
+        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = c
+        f_rr += f_try - f_res
+        f_res = f_try
     if v != 0.0 and (v + dv) * v < 0.0 and \
             max(abs(r * (w0 + dw0)), abs(r * (w1 + dw1))) >= V_CAUGHT:
         # turned round and not caught by the stop: the rolling resistance's static part

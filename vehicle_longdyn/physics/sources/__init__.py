@@ -57,6 +57,17 @@ def source_torque_in_step(p, tab, s, throttle, brake, w, n_ratio, share_brake_nm
 
 
 @jit
+def free_speed(p, tab, s, throttle, w, inertia, dt):
+    """The free source's speed after a step ``dt`` with the clutch open and ``inertia`` > 0
+    (the caller holds it within idle and max speed): the engine at its start speed's torque,
+    the motor exactly on its torque-speed envelope (:func:`electric.free_speed`: its power
+    limit holds over the step)."""
+    if p[common.KIND] == _ELECTRIC:
+        return electric.free_speed(p, throttle, w, inertia, dt)
+    return w + dt * ice.torque_in_step(p, tab, s, throttle, w) / inertia
+
+
+@jit
 def full_load_torque(p, tab, w):
     """Full-pedal torque of the packed source at speed ``w``, N m (motor: its envelope)."""
     if p[common.KIND] == _ELECTRIC:

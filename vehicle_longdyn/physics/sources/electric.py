@@ -8,6 +8,8 @@ as most production electric cars blend). The battery's limits then cap it
 (:mod:`~vehicle_longdyn.physics.battery`).
 """
 
+import math
+
 from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import driveline as DL
 from vehicle_longdyn.physics import vehicle as VH
@@ -80,3 +82,27 @@ def torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm):
         regen = min(share * env * fade, share_brake_nm * p[DL.EFFICIENCY_REVERSE] / n_ratio)
         t -= regen
     return t
+
+
+@jit
+def free_speed(p, throttle, w, inertia, dt):
+    """The free motor's speed after a step ``dt`` (clutch open: its rotor of ``inertia`` > 0
+    alone), ``J w' = throttle envelope(w)`` solved exactly from ``w`` >= 0: the constant
+    torque ``throttle T_max`` up to the base speed ``P_max / T_max``, then the constant power
+    ``throttle P_max`` (``w1^2 = w^2 + 2 throttle P_max t / J``); the caller holds it below
+    max speed. The power limit holds over the step: taken at the start speed, a motor near
+    0 rad/s gave its full torque for the whole step (a 100 W, 1e5 N m motor of 100 kg m^2 spun
+    to 10 rad/s, 5,000 J, in one 10 ms step, instead of sqrt(2 P dt / J) = 0.141 rad/s).
+    """
+    if throttle <= 0.0 or w < 0.0 or w >= p[MAX_SPEED]:
+        return w + dt * throttle * envelope(p, w) / inertia
+    t_full = throttle * p[MAX_TORQUE]
+    w_base = p[MAX_POWER] / p[MAX_TORQUE]
+    t = dt
+    if w < w_base:
+        w_torque = w + dt * t_full / inertia
+        if w_torque <= w_base:
+            return w_torque
+        t = max(dt - (w_base - w) * inertia / t_full, 0.0)      # the time left at the base
+        w = w_base
+    return math.sqrt(w * w + 2.0 * throttle * p[MAX_POWER] * t / inertia)

@@ -45,13 +45,16 @@ def force_slope(p, slip, fz):
     b = bcd / (c * d)
     e = p[A6] * fzk * fzk + p[A7] * fzk + p[A8]
     bx = b * (100.0 * slip)
-    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q,
-    # one division for the slope (the same formula, rounded differently: no division on the
-    # chain exp -> atan -> atan -> sincos)
+    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q
+    # (the same formula, rounded differently: no division on the chain exp -> atan -> atan ->
+    # sincos)
     bphi = (1.0 - e) * bx + e * math.atan(bx)
     angle = c * math.atan(bphi)
+    # dphi/dX as (1 - E) + E / q: with a peak far below the slope (B = BCD / CD of 1e182, a
+    # tyre load of 1e-24 N) q = 1 + (BX)^2 overflows, and ((1 - E) q + E) / (q (...)) was
+    # inf / inf, a NaN that took every state with it (the kernel fuzz)
     q = 1.0 + bx * bx
-    slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) * q + e) / (q * (1.0 + bphi * bphi))
+    slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) + e / q) / (1.0 + bphi * bphi)
     return d * math.sin(angle), slope
 
 
