@@ -30,6 +30,9 @@ def pack(config, p, tab):
     p[SHAPE_C] = t.mf_c
 
 
+BX_MAX = 1e100    # |B X| beyond this changes no bit of the force (atan is pi / 2 from 1e17)
+
+
 @jit_inline
 def force_slope(p, slip, fz):
     """Force of one tyre, N, and its slope dF/dS, at slip -1..1 and tyre load ``fz`` (N)."""
@@ -44,17 +47,18 @@ def force_slope(p, slip, fz):
     d = d0 * p[FRICTION_SCALE]
     b = bcd / (c * d)
     e = p[A6] * fzk * fzk + p[A7] * fzk + p[A8]
-    bx = b * (100.0 * slip)
-    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q
-    # (the same formula, rounded differently: no division on the chain exp -> atan -> atan ->
-    # sincos)
+    # |B X| held within BX_MAX: with a peak far below the slope (B = BCD / CD of 1e181 under a
+    # tyre load of 1e-24 N) q = 1 + (B X)^2 overflowed and the slope was inf / inf, a NaN that
+    # took every state with it (the kernel fuzz); atan(B X) is pi / 2 to the last bit long
+    # before, so the force is unchanged and the slope (~1 / (B X)^2) stays ~0
+    bx = min(max(b * (100.0 * slip), -BX_MAX), BX_MAX)
+    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q,
+    # one division for the slope (the same formula, rounded differently: no division on the
+    # chain exp -> atan -> atan -> sincos)
     bphi = (1.0 - e) * bx + e * math.atan(bx)
     angle = c * math.atan(bphi)
-    # dphi/dX as (1 - E) + E / q: with a peak far below the slope (B = BCD / CD of 1e182, a
-    # tyre load of 1e-24 N) q = 1 + (BX)^2 overflows, and ((1 - E) q + E) / (q (...)) was
-    # inf / inf, a NaN that took every state with it (the kernel fuzz)
     q = 1.0 + bx * bx
-    slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) + e / q) / (1.0 + bphi * bphi)
+    slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) * q + e) / (q * (1.0 + bphi * bphi))
     return d * math.sin(angle), slope
 
 
