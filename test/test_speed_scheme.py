@@ -28,8 +28,8 @@ from vehicle_longdyn.physics.model import constant_inputs, simulate, Simulator
 KMH = 3.6
 DATA = pathlib.Path(__file__).resolve().parent / 'data'
 #: kernel steps per simulated second the scheme may take on a drive cycle (fixed: 1000;
-#: steps of at most 10 ms: >= 100; measured 19-29 on UDDS, 16-17 on HWFET)
-MAX_STEPS_PER_S = 40.0
+#: steps of at most 10 ms: >= 100; measured 14-20 on UDDS, 11-12 on HWFET)
+MAX_STEPS_PER_S = 25.0
 
 
 def _config(name):
@@ -179,6 +179,37 @@ def test_long_steps_converge_to_the_fixed_run_at_first_order(sedan):
     # error ~ (steps per macro step - 1) dt: 19 / 9 with 1 ms fine steps
     assert 1.6 < err[0.02] / err[0.01] < 2.6, err
     assert err[0.02] < 1e-3
+
+
+def test_rows_inside_a_macro_step_are_the_implicit_step_s_dense_output(sedan):
+    """A part-throttle stretch in top gear, rows at 100 Hz, macro steps of up to 100 ms: a
+    row inside a macro step holds the forces the implicit step applied over it (the values of
+    the step's end row, to the bit) while the speed and distance run linearly between the ends,
+    so the speed changes by the held acceleration (the step's mean) times 10 ms per row. The
+    fixed 1 kHz run has no such runs of equal forces."""
+    cfg = vl.config_from_flat({'initial.speed': 25.0, 'initial.gear': 5}, base=sedan)
+    cycle = constant_inputs(20.0, throttle=0.3, gear=5)
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    run = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0,
+                   max_step_s=DEFAULT_MAX_STEP_S)
+    force = run['tractive_force_n']
+    held = np.flatnonzero(force[1:] == force[:-1]) + 1       # row k held like row k - 1
+    assert held.size > 0.5 * force.size                       # most rows inside a macro step
+    assert np.count_nonzero(fixed['tractive_force_n'][1:] == fixed['tractive_force_n'][:-1]) \
+        < 0.01 * force.size
+    for name in ('front_tyre_force_n', 'rear_tyre_force_n', 'front_slip', 'rear_slip',
+                 'front_normal_load_n', 'rear_normal_load_n'):
+        np.testing.assert_array_equal(getattr(run, name)[held], getattr(run, name)[held - 1],
+                                      err_msg=name)
+    for name in ('slip', 'acceleration_m_per_s2', 'fuel_rate_g_per_s'):
+        np.testing.assert_array_equal(run[name][held], run[name][held - 1], err_msg=name)
+    dv = run.speed_m_per_s[held] - run.speed_m_per_s[held - 1]
+    np.testing.assert_allclose(dv, run.acceleration_m_per_s2[held] * 0.01, rtol=1e-9,
+                               atol=1e-12)
+    dx = run.distance_m[held] - run.distance_m[held - 1]
+    assert np.all(np.diff(dx) <= 1e-12) and np.all(dx > 0.0)   # linear steps: speed falls
+    # the first-order error of 100 ms steps (test_long_steps_converge...: 20 ms < 1 mm/s)
+    assert np.abs(run.speed_m_per_s - fixed.speed_m_per_s).max() < 5e-3
 
 
 def test_a_bad_max_step_is_one_line(sedan):

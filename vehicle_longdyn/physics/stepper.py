@@ -16,15 +16,21 @@ whenever the count is a multiple of ``out_every``, exactly as
   limiter, both tyres' slips below ``SLIP_SMOOTH`` and changed by at most ``SLIP_STEP``,
   nothing the gear logic would switch at the next step (:func:`_pending`: a gear threshold
   or the launch speed crossed), and the local error estimate of the speed (half the step
-  times the change of the acceleration over it) at most ``SPEED_TOL``.
+  times the change of the acceleration over it) at most ``SPEED_TOL_ACCEPT`` (the next step
+  is sized for ``SPEED_TOL``).
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step, so launches, shifts, lock-up, stops and slip
   events happen at the fine step where the reference puts them (a shift's engagement, a
   timed event, is stepped to exactly). Where the state stays rough (a slip event) the fine
   steps go on, trying a macro step again after a doubling wait (``ctl``, kept across calls).
-  The output grid is kept: a row whose instant falls inside an accepted macro step is
-  interpolated linearly between its two ends (every channel; the discrete ones are equal at
-  both ends of a smooth step), a row at its end is the state itself.
+  The output grid is kept: a row whose instant falls inside an accepted macro step is the
+  step's own dense output (:data:`HELD_CHANNELS`): the integrated channels (speeds, distance,
+  fuel mass, state of charge) linear between its two ends, the forces and rates the implicit
+  step applies over its whole length (tractive and tyre forces, slips, normal loads, the
+  acceleration, which is the step's mean, the fuel rate, the battery power) held at their end
+  values; a row at its end is the state itself. (Interpolating the forces linearly too put
+  each pedal change's force step on a ramp over the macro step: +0.1 % positive tractive
+  energy on UDDS at a 10 times looser error bound, 0.01 % with the held forces.)
   With actuator dynamics on (their dead time counts fine steps) the steps stay fixed.
 """
 
@@ -46,11 +52,23 @@ assert _HISTORY_END - _HISTORY_START == 2 * AC.DELAY_CAPACITY
 SLIP_SMOOTH = 0.02
 #: largest change of a slip over one macro step (a transient after a pedal change)
 SLIP_STEP = 0.002
-#: largest local error estimate of a macro step's speed, m/s: half the step times the change
-#: of the body's acceleration over it (the implicit Euler step against the trapezoidal rule);
-#: it keeps the steps short while a pedal change's transient or the driveline's oscillation
-#: after it lasts, long where the acceleration is steady
+#: the local error estimate of a macro step's speed the next step is sized for, m/s: half the
+#: step times the change of the body's acceleration over it (the implicit Euler step against
+#: the trapezoidal rule); it keeps the steps short while a pedal change's transient or the
+#: driveline's oscillation after it lasts, long where the acceleration is steady
 SPEED_TOL = 3e-4
+#: the largest error estimate a macro step is accepted with, m/s (a step above
+#: :data:`SPEED_TOL` but within this is kept and the next one shortened: a rejected step costs
+#: a whole kernel step). 1 cm/s with the held forces inside a macro step
+#: (:data:`HELD_CHANNELS`; :data:`SPEED_TOL` before them): on the 8 vehicle / cycle pairs of
+#: test_speed_scheme E+ within 0.014 % of the fixed 1 kHz run
+SPEED_TOL_ACCEPT = 1e-2
+#: largest growth of the next macro step over an accepted one (its error estimate permitting)
+MAX_GROWTH = 3.0
+#: the output channels (:func:`~vehicle_longdyn.physics.kernel.record`'s columns) a row inside
+#: a macro step takes from the step's end rather than interpolating: tractive force, slip,
+#: acceleration, fuel rate, battery power, front/rear slip, tyre force and normal load
+HELD_CHANNELS = (3, 4, 8, 11, 13, 15, 16, 17, 18, 19, 20)
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
 #: then the counts of accepted macro steps, rejected macro steps and fine steps
@@ -162,7 +180,8 @@ def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, o
 @jit
 def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
     """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``):
-    interpolated inside, the state at its end; ``ends`` is scratch of two rows."""
+    its dense output inside (:data:`HELD_CHANNELS` at the end's values, the others linear),
+    the state at its end; ``ends`` is scratch of two rows."""
     j = (done // out_every + 1) * out_every
     if j < done + m:
         K.record(p, c, dt, ends, 0)
@@ -174,6 +193,8 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
             f = (j - done) / m
             for col in range(out.shape[1]):
                 out[n_rows, col] = ends[0, col] + f * (ends[1, col] - ends[0, col])
+            for col in HELD_CHANNELS:
+                out[n_rows, col] = ends[1, col]
             out[n_rows, 0] = float(j) * dt
             out[n_rows, 6] = ends[0, 6]
         n_rows += 1
@@ -205,12 +226,16 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
             s[ST.NSTEP] = done + m
             smooth = _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd)
             err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
-            if smooth and err <= SPEED_TOL:
+            if smooth and err <= SPEED_TOL_ACCEPT:
                 n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
                 left -= m
                 ctl[CTL_MACRO] += 1.0
-                if m == int(ctl[CTL_TRY]):
-                    ctl[CTL_TRY] = max(min(int(m * _factor(err, 2.0)), coarse), 2)
+                # the next try from this step's error; a step cut short by the end of the
+                # interval (or a shift's engagement) does not shorten it
+                grow = m * _factor(err, MAX_GROWTH)
+                if m < int(ctl[CTL_TRY]):
+                    grow = max(grow, ctl[CTL_TRY])
+                ctl[CTL_TRY] = max(min(int(grow), coarse), 2)
                 ctl[CTL_BACKOFF] = 1.0
                 continue
             _copy(work, s)
