@@ -7,17 +7,21 @@ calls :func:`drive_loop`, which runs the control law of the controller's module 
 every control instant and the kernel's steps in between, and writes the simulator's output
 rows at the output rate as it goes (the same rows :func:`~vehicle_longdyn.physics.model.simulate`
 writes when it replays the pedal cycle, to the bit). Plain Python when numba is absent or
-``VEHICLE_LONGDYN_JIT=0`` (same numbers). Compiled with
-:func:`~vehicle_longdyn.physics.layout.jit_alloc` (``np.interp`` allocates); the kernel steps it
-calls run without reference counting.
+``VEHICLE_LONGDYN_JIT=0`` (same numbers). The control law allocates nothing (:func:`interp_at`
+is ``np.interp`` for one point, which in compiled code allocates two arrays per call; the
+throttle map is inverted by bisection on the blended row, :func:`throttle_for`) and runs
+without reference counting; :func:`drive_loop` allocates its scratch arrays once
+(:func:`~vehicle_longdyn.physics.layout.jit_alloc`).
 """
+
+import math
 
 import numpy as np
 
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit_alloc
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
 from vehicle_longdyn.physics.sources import full_load_torque, source_torque
 
 THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
@@ -32,7 +36,7 @@ KICKDOWN_WOT_S = 0.5        # full throttle this long lets the speed error choos
 (R, MANUAL, N_GEARS, ETA_REV, J_ENGINE, W_LAUNCH, W_MAX, W_DOWN, W_UP_MIN, W_UP_MAX,
  BRAKE_MAX, M_NEUTRAL, KP, KI, I_LIMIT, PREVIEW, LAUNCH_PREVIEW, BRAKE_BAND, HOLD_BRAKE,
  MARGIN, DWELL, N_LOOK, GRADE_FORCE, DT_CTRL, STANDSTILL, MOVING, RESERVE, HEADROOM,
- KICKDOWN_S, N_CONST) = range(30)
+ KICKDOWN_S, MONOTONE, N_CONST) = range(31)
 
 
 @jit_alloc
@@ -45,7 +49,7 @@ def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot):
         wot[i] = full_load_torque(p, tab, w)
 
 
-@jit_alloc
+@jit
 def m_eq(d, ratios, gear):
     """Equivalent mass in ``gear`` (3.130-3.132); neutral when gear is 0."""
     if gear < 1:
@@ -54,37 +58,103 @@ def m_eq(d, ratios, gear):
     return d[M_NEUTRAL] + d[J_ENGINE] * n * n / d[R] ** 2
 
 
-@jit_alloc
-def torque_row(d, w_grid, torque, w, row):
-    """Engine torque over the throttle grid at speed w, into ``row``."""
+@jit
+def interp_at(x, xp, fp):
+    """``np.interp(x, xp, fp)`` for one point ``x`` and non-decreasing ``xp``: numpy's (and
+    numba's) algorithm, so the same number to the bit (the interval is the last ``j`` with
+    ``xp[j] <= x``), without the two arrays numba's ``np.interp`` allocates per call."""
+    n = xp.shape[0]
+    if n == 1:
+        return fp[0]
+    if math.isnan(x):
+        return x
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    if x < xp[0]:
+        return fp[0]
+    lo, hi = 0, n - 1               # xp[lo] <= x; the answer is in [lo, hi]
+    while lo < hi:
+        mid = (lo + hi + 1) >> 1
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid - 1
+    return _interp_on(x, lo, n, xp[lo], xp[lo + 1] if lo + 1 < n else xp[lo], fp)
+
+
+@jit
+def _interp_on(x, j, n, x0, x1, fp):
+    """numpy's interpolation on interval ``j`` (``x0 = xp[j] <= x < x1 = xp[j + 1]``),
+    its special cases and its NaN fall-backs included."""
+    if j == n - 1 or x0 == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (x1 - x0)
+    res = slope * (x - x0) + fp[j]
+    if math.isnan(res):
+        res = slope * (x - x1) + fp[j + 1]
+        if math.isnan(res) and fp[j] == fp[j + 1]:
+            res = fp[j]
+    return res
+
+
+def table_is_monotone(torque) -> bool:
+    """True if every speed row of the torque table is non-decreasing in throttle (NaN: no)."""
+    return bool(np.all(np.diff(torque, axis=1) >= 0.0))
+
+
+@jit
+def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
+    """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map).
+
+    The map's row at w is the linear blend of the table's rows j and j + 1, made
+    non-decreasing (running maximum) and inverted with ``np.interp``. Where every row of the
+    table is non-decreasing (``d[MONOTONE]``) so is the blend of two (rounding is monotone),
+    the running maximum changes nothing and the interval is found by bisection on the blended
+    values, the same number to the bit in 7 blends instead of 101; otherwise the row is built
+    in ``row`` (scratch of the throttle grid's size)."""
     w = min(max(w, 0.0), d[W_MAX])
     j = min(int(w / w_grid[1]), w_grid.shape[0] - 2)
     q = (w - w_grid[j]) / w_grid[1]
-    for i in range(row.shape[0]):
+    n = thr_grid.shape[0]
+    if d[MONOTONE] > 0.5 and 0.0 <= q <= 1.0 and n > 1:
+        if math.isnan(torque_nm):
+            return torque_nm
+        p = 1.0 - q
+        hi_val = p * torque[j, n - 1] + q * torque[j + 1, n - 1]
+        if torque_nm > hi_val:
+            return thr_grid[n - 1]
+        lo_val = p * torque[j, 0] + q * torque[j + 1, 0]
+        if torque_nm < lo_val:
+            return thr_grid[0]
+        lo, hi = 0, n - 1           # blend(lo) <= torque_nm; the answer is in [lo, hi]
+        while lo < hi:
+            mid = (lo + hi + 1) >> 1
+            if p * torque[j, mid] + q * torque[j + 1, mid] <= torque_nm:
+                lo = mid
+            else:
+                hi = mid - 1
+        x0 = p * torque[j, lo] + q * torque[j + 1, lo]
+        x1 = p * torque[j, lo + 1] + q * torque[j + 1, lo + 1] if lo + 1 < n else x0
+        return _interp_on(torque_nm, lo, n, x0, x1, thr_grid)
+    for i in range(n):
         row[i] = (1.0 - q) * torque[j, i] + q * torque[j + 1, i]
-
-
-@jit_alloc
-def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
-    """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
-    torque_row(d, w_grid, torque, w, row)
-    for i in range(1, row.shape[0]):
+    for i in range(1, n):
         row[i] = max(row[i], row[i - 1])
-    return np.interp(torque_nm, row, thr_grid)
+    return interp_at(torque_nm, row, thr_grid)
 
 
-@jit_alloc
+@jit
 def wot_force(d, ratios, eta, w_grid, wot, gear, v):
     """Full-load tractive force in gear at speed v, N (3.195-3.196); 0 beyond max rpm."""
     w_kin = ratios[gear - 1] * v / d[R]
     if w_kin >= d[W_MAX]:
         return 0.0
     w = max(w_kin, d[W_LAUNCH])
-    t = np.interp(w, w_grid, wot)
+    t = interp_at(w, w_grid, wot)
     return eta[gear - 1] * ratios[gear - 1] * t / d[R]
 
 
-@jit_alloc
+@jit
 def coast_torque_w(d, ratios, eta, w_grid, torque, gear, v):
     """Wheel torque at closed throttle in gear (reverse flow, 3.197-3.199), N m."""
     if gear < 1:
@@ -100,7 +170,7 @@ def coast_torque_w(d, ratios, eta, w_grid, torque, gear, v):
     return n * t / d[ETA_REV] if t < 0.0 else eta[gear - 1] * n * t
 
 
-@jit_alloc
+@jit
 def best_gear(d, ratios, eta, w_grid, wot, v, force_n, current):
     """Highest gear at or above the minimum upshift speed able to deliver ``force_n`` with
     the torque margin, else the strongest gear; a downshift must land below the downshift
@@ -125,7 +195,7 @@ def best_gear(d, ratios, eta, w_grid, wot, v, force_n, current):
     return strongest if best < 0 else best
 
 
-@jit_alloc
+@jit
 def choose_gear(d, ratios, eta, w_grid, wot, gear, v, force_n, braking, since_shift_s,
                 force_ahead_n):
     """Manual gear for the next control period (0 = neutral); ``force_ahead_n`` is the
@@ -151,7 +221,7 @@ def choose_gear(d, ratios, eta, w_grid, wot, gear, v, force_n, braking, since_sh
     return best if best > gear else gear
 
 
-@jit_alloc
+@jit
 def engaged_gear(s):
     """The gear engaged now (0 in neutral and during a shift), as the simulator reports it."""
     return int(s[ST.GEAR]) if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0
@@ -164,7 +234,7 @@ CS_INTEGRAL, CS_BRAKING, CS_GEAR, CS_SINCE_SHIFT, CS_WOT, N_CS = range(6)
 REF_NOW, REF_LAUNCH, REF_PRE0, REF_PRE1, REF_LOOK = range(5)
 
 
-@jit_alloc
+@jit
 def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs, v,
             engaged, refs):
     """The control law of one period (the controller's module docstring): throttle, brake
@@ -192,7 +262,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
     g_model = engaged if engaged > 0 else gear_cmd
     if not manual:
         g_model = max(engaged, 1)
-    road_n = np.interp(v, v_grid, road) + d[GRADE_FORCE] * (1.0 if v > 0 else 0.0)
+    road_n = interp_at(v, v_grid, road) + d[GRADE_FORCE] * (1.0 if v > 0 else 0.0)
     force = m_eq(d, ratios, g_model) * a_cmd + road_n
     # the gear is chosen for what the trace asks (feedforward), not for transient
     # errors; a sustained full throttle (the error does not close) kicks down
@@ -210,7 +280,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
             v_max = max(v_max, refs[REF_LOOK + i])
         a_look = a_max / 0.5 if n_look > 1 else 0.0
         force_ahead = m_eq(d, ratios, gear_cmd + 1 if gear_cmd < n_gears else gear_cmd) \
-            * a_look + np.interp(v_max, v_grid, road)
+            * a_look + interp_at(v_max, v_grid, road)
         new_gear = choose_gear(d, ratios, eta, w_grid, wot, gear_cmd, v, force_gear, braking,
                                cs[CS_SINCE_SHIFT], force_ahead)
         if new_gear != gear_cmd:
@@ -352,6 +422,7 @@ def pack_driver(config, params, p, tab):
     torque = np.empty((N_SPEEDS, THROTTLE_GRID.size))
     wot = np.empty(N_SPEEDS)
     fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot)
+    d[MONOTONE] = 1.0 if table_is_monotone(torque) else 0.0
     v_top = w_max * veh.wheel_radius_m / min(ratios.min(), 1e9) * 1.05 + 1.0
     v_grid = np.linspace(0.0, v_top, N_ROAD)
     road = np.empty(N_ROAD)

@@ -1,0 +1,95 @@
+"""The compiled control law's lookups against numpy itself (issue 13).
+
+``interp_at`` replaces ``np.interp`` for one point inside the control law (numba's
+``np.interp`` allocates two arrays per call) and ``throttle_for`` inverts the throttle map by
+bisection on the blended row instead of building the row: both must give numpy's number to the
+bit, so the oracle is ``np.interp`` on the row the old code built (blend, running maximum).
+"""
+
+import numpy as np
+import pytest
+
+import vehicle_longdyn as vl
+from vehicle_longdyn.driver import compiled as C
+from vehicle_longdyn.driver import Driver
+
+
+def _bits_equal(got, want):
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    assert got.shape == want.shape
+    same = (got == want) | (np.isnan(got) & np.isnan(want))
+    assert np.all(same), (got[~same][:5], want[~same][:5])
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4, 5, 9, 10, 11, 40, 200])
+def test_interp_at_is_numpy_s_interp_to_the_bit(n):
+    rng = np.random.default_rng(n)
+    for trial in range(20):
+        xp = np.sort(rng.uniform(-5.0, 5.0, n))
+        if n > 3 and trial % 2:
+            xp[n // 3:n // 3 + 2] = xp[n // 3]            # a tie (a flat stretch)
+            xp = np.sort(xp)
+        fp = rng.uniform(-10.0, 10.0, n)
+        if trial % 3 == 0:
+            fp = np.cumsum(np.abs(fp))                   # the maps' case: non-decreasing
+        x = np.concatenate([rng.uniform(-6.0, 6.0, 60), xp, [xp[0] - 1.0, xp[-1] + 1.0],
+                            np.nextafter(xp, np.inf), np.nextafter(xp, -np.inf),
+                            [np.nan, np.inf, -np.inf]])
+        got = [C.interp_at(float(v), xp, fp) for v in x]
+        _bits_equal(got, np.interp(x, xp, fp))
+
+
+def _throttle_by_numpy(d, w_grid, torque, thr_grid, torque_nm, w):
+    """What throttle_for computed before its bisection: the blended row made non-decreasing
+    and inverted with np.interp."""
+    w = min(max(w, 0.0), d[C.W_MAX])
+    j = min(int(w / w_grid[1]), w_grid.shape[0] - 2)
+    q = (w - w_grid[j]) / w_grid[1]
+    row = (1.0 - q) * torque[j] + q * torque[j + 1]
+    return float(np.interp(torque_nm, np.maximum.accumulate(row), thr_grid))
+
+
+def _check_throttle(d, w_grid, torque, seed):
+    rng = np.random.default_rng(seed)
+    thr = C.THROTTLE_GRID
+    scratch = np.zeros(thr.size)
+    speeds = np.concatenate([rng.uniform(0.0, d[C.W_MAX], 40), w_grid[::13], [
+        -1.0, 0.0, d[C.W_MAX], d[C.W_MAX] * 1.5, np.nextafter(w_grid[5], 0.0)]])
+    lo, hi = np.nanmin(torque), np.nanmax(torque)
+    for w in speeds:
+        j = min(int(min(max(w, 0.0), d[C.W_MAX]) / w_grid[1]), w_grid.size - 2)
+        torques = np.concatenate([rng.uniform(lo - 20.0, hi + 20.0, 30), torque[j, ::7],
+                                  torque[j + 1, ::11], [np.nan, lo - 1.0, hi + 1.0]])
+        got = [C.throttle_for(d, w_grid, torque, thr, float(t), float(w), scratch)
+               for t in torques]
+        want = [_throttle_by_numpy(d, w_grid, torque, thr, t, w) for t in torques]
+        _bits_equal(got, want)
+
+
+@pytest.mark.parametrize('name', ['sedan', 'diesel_van', 'ev'])
+def test_throttle_for_on_the_shipped_maps_is_the_old_inversion_to_the_bit(name):
+    drv = Driver(vl.load_config(name))
+    assert drv._d[C.MONOTONE] == 1.0         # the shipped maps take the bisection
+    _check_throttle(drv._d, drv.w_grid, drv.torque_table, 7)
+
+
+def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
+    """A handmade table: rows flat over part of the throttle (ties: np.interp takes the last
+    breakpoint of a plateau) on the bisection path; a row that dips (the running maximum
+    matters) on the row-building path."""
+    drv = Driver(vl.load_config('sedan'))
+    d = drv._d.copy()
+    w_grid = drv.w_grid
+    thr = C.THROTTLE_GRID
+    flat = np.minimum(np.outer(1.0 + w_grid / w_grid[-1], 300.0 * thr), 150.0) - 20.0
+    assert C.table_is_monotone(flat)
+    d[C.MONOTONE] = 1.0
+    _check_throttle(d, w_grid, flat, 11)
+    dip = flat.copy()
+    dip[:, 40:45] -= 60.0                     # torque falls, then recovers
+    assert not C.table_is_monotone(dip)
+    d[C.MONOTONE] = 0.0
+    _check_throttle(d, w_grid, dip, 12)
+    nan = flat.copy()
+    nan[3, 7] = np.nan
+    assert not C.table_is_monotone(nan)
