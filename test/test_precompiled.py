@@ -102,6 +102,51 @@ def _jit_runs(cases):
                      physics_rate_hz=rate) for path, flat, rate, cycle in cases]
 
 
+# the sim node's tick (physics/frame_tick.py through nodes/compiled_tick.OutputFrame, as the
+# node calls it) and Simulator.state, in a fresh process: every value and every copied byte
+# of each tick as JSON, and what ran them. The copy table sends every float and int value's
+# bytes to a buffer (the node's tables send them into its messages: test_compiled_tick).
+TICK_RUNS = textwrap.dedent("""
+    import numpy as np
+    from vehicle_longdyn.io.config import load_config
+    from vehicle_longdyn.nodes import compiled_tick as CT
+    from vehicle_longdyn.physics import frame_tick
+    from vehicle_longdyn.physics.model import Simulator
+
+    def sim_ticks(path, n_ticks=400, steps=10):
+        sim = Simulator(load_config(path), physics_rate_hz=1000.0)
+        frame = CT.OutputFrame([])
+        n_f, n_i = len(CT.FLOAT_VALUES), len(CT.INT_VALUES)
+        frame.buffer = np.zeros(8 * (n_f + n_i), dtype=np.uint8)
+        frame.table = np.array([(frame_tick.FLOAT, 8 * i, 8 * i, 8) for i in range(n_f)]
+                               + [(frame_tick.INT, 8 * i, 8 * (n_f + i), 8)
+                                  for i in range(n_i)], dtype=np.int64)
+        rng = np.random.default_rng(3)
+        out = []
+        for k in range(n_ticks):
+            if k == n_ticks // 2:
+                sim.reset()                      # new arrays: the frame binds them again
+            brake = rng.uniform(0.2, 1.0) if rng.uniform() < 0.1 else 0.0
+            frame.inputs[:] = (0.0 if brake else rng.uniform(0.6, 1.0), brake,
+                               min(1 + k // 100, sim.config.n_gears),
+                               rng.uniform(-0.05, 0.05), steps)
+            frame.set_stamp(k // 100, (k % 100) * 10_000_000)
+            finite = frame.tick(*sim.kernel_arrays, sim.dt)
+            state = sim.state
+            out.append([bool(finite), frame.values.tolist(), frame.ivalues.tolist(),
+                        frame.buffer.tobytes().hex(), state.speed_m_per_s,
+                        state.engine_torque_nm])
+        return out, type(frame._tick).__name__
+""")
+TICKS = TICK_RUNS + textwrap.dedent("""
+    import json, sys
+    from vehicle_longdyn.physics import layout
+    runs = [sim_ticks(path) for path in sys.argv[1:]]
+    print(json.dumps({'runs': runs, 'numba': 'numba' in sys.modules,
+                      'compiled_by': layout.compiled_by()}))
+""")
+
+
 def _env(root, **extra):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(root)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
@@ -160,6 +205,26 @@ def test_every_case_without_numba_equals_the_jit_to_the_bit(built, tmp_path):
             got = np.asarray(run['columns'][column], dtype=expected.dtype)
             assert np.array_equal(got, expected), (case, column)   # bit for bit
         assert run['energy'] == result.energy, case
+
+
+def test_the_sim_tick_without_numba_equals_the_jit_to_the_bit(built):
+    """The sim node's tick and ``Simulator.state`` are entries: a fresh build's first sim
+    compiles nothing (test_node_sim_warmup) and ticks the same numbers and bytes."""
+    paths = [str(CONFIG / f'{name}.yaml') for name in ('sedan', 'ev', 'diesel_van')]
+    proc = _python(built, ['-c', TICKS, *paths])
+    assert proc.returncode == 0, proc.stderr
+    child = json.loads(proc.stdout)
+    assert child['numba'] is False and child['compiled_by'] == 'ahead-of-time'
+    layout.materialize()          # the reference: numba's JIT in this process
+    namespace = {}
+    exec(TICK_RUNS, namespace)    # noqa: S102 - the child's code, run here
+    reference = [json.loads(json.dumps(namespace['sim_ticks'](path))) for path in paths]
+    for path, (ahead, kind), (numba_run, numba_kind) in zip(paths, child['runs'], reference):
+        assert kind != numba_kind, (kind, numba_kind)      # the entry, not a dispatcher
+        assert len(ahead) == len(numba_run) == 400
+        assert all(tick[0] for tick in ahead), path        # every tick finite
+        assert max(tick[4] for tick in ahead) > 3.0, path  # the car drove
+        assert ahead == numba_run, path                    # values and bytes, to the bit
 
 
 def test_replay_of_a_two_row_csv_imports_neither_numba_nor_scipy(built, tmp_path):
@@ -260,7 +325,15 @@ def test_without_a_c_compiler_nothing_is_built_and_the_reason_is_one_line(tmp_pa
 
 def test_each_entry_is_the_specialisation_the_jit_compiles_for_simulate():
     from numba.core import sigutils
+    from vehicle_longdyn.io.config import load_config
+    from vehicle_longdyn.nodes import compiled_tick as CT
+    from vehicle_longdyn.physics.model import Simulator
     _jit_runs(_cases())           # every entry called from Python with its real arguments
+    sim = Simulator(load_config(str(CONFIG / 'sedan.yaml')), physics_rate_hz=1000.0)
+    frame = CT.OutputFrame([])    # and the sim node's tick, as the node calls it
+    frame.inputs[:] = (0.5, 0.0, 1, 0.0, 10)
+    assert frame.tick(*sim.kernel_arrays, sim.dt)
+    assert sim.state.speed_m_per_s > 0.0
     for entry in precompiled.ENTRIES:
         module = __import__(entry.module, fromlist=[entry.function])
         dispatcher = getattr(module, entry.function)

@@ -7,7 +7,9 @@ preserialized messages (nodes/raw_output.py). :class:`OutputFrame` keeps every m
 the node in one byte buffer, and :func:`tick` runs the physics steps, records the tick's
 values (:func:`~vehicle_longdyn.physics.kernel.record`, the one mapping of state to
 channels) and copies each value's bytes to its fields, in one call. Python then only
-publishes the bytes.
+publishes the bytes. :func:`tick` itself is
+:func:`vehicle_longdyn.physics.frame_tick.tick` (numbers and bytes only, so one of the
+ahead-of-time compiled entries: a fresh build's first ``sim`` does not wait for numba).
 
 The copy is a table of ``(source, source byte, buffer byte, size)`` rows built once from
 the offsets :class:`~vehicle_longdyn.nodes.raw_output.RawMessage` found by serializing
@@ -24,71 +26,9 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 from vehicle_longdyn.physics import kernel as K
-from vehicle_longdyn.physics import state as ST
-from vehicle_longdyn.physics.layout import guard_cache, jit
-
-#: The float values of a tick, in :func:`tick`'s order (SI units, the channel names).
-FLOAT_VALUES = ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed', 'distance',
-                'acceleration', 'front_wheel_speed', 'rear_wheel_speed', 'front_wheel_angle',
-                'rear_wheel_angle', 'engine_angle', 'fuel_rate', 'battery_power',
-                'battery_soc')
-#: The integer values: the tick's stamp (``sec``, ``nanosec``) and the engaged gear.
-INT_VALUES = ('sec', 'nanosec', 'gear')
-#: The published float values that must be finite for a tick to be published.
-N_CHECKED = len(FLOAT_VALUES)
-
-_FLOAT, _INT = 0, 1
-#: ``inputs`` slots of :func:`tick`
-THROTTLE, BRAKE, GEAR, GRADE, STEPS = range(5)
-
-
-@jit
-def tick(p, tab, s, inputs, dt, row, values, ivalues, fbytes, ibytes, buffer, table):
-    """Advance ``inputs[STEPS]`` steps with the held inputs; fill the tick's values and, if
-    they are finite, copy them into ``buffer`` by ``table``. Return True when finite.
-
-    ``ivalues`` holds the stamp the caller set (``sec``, ``nanosec``); ``fbytes``/``ibytes``
-    are the bytes of ``values``/``ivalues``.
-    """
-    throttle = inputs[THROTTLE]
-    brake = inputs[BRAKE]
-    gear = int(inputs[GEAR])
-    grade = inputs[GRADE]
-    K.advance(p, tab, s, throttle, brake, gear, grade, dt, int(inputs[STEPS]))
-    K.record(p, s, dt, row, 0)
-    values[0] = row[0, 1]
-    values[1] = row[0, 2]
-    values[2] = row[0, 3]
-    values[3] = row[0, 4]
-    values[4] = row[0, 5]
-    values[5] = row[0, 7]
-    values[6] = row[0, 8]
-    values[7] = s[ST.WF]
-    values[8] = s[ST.WR]
-    values[9] = s[ST.ANG_F]
-    values[10] = s[ST.ANG_R]
-    values[11] = s[ST.ANG_E]
-    values[12] = row[0, 11]
-    values[13] = row[0, 13]
-    values[14] = row[0, 14]
-    ivalues[2] = int(row[0, 6])
-    for i in range(N_CHECKED):
-        v = values[i]
-        if v != v or v - v != 0.0:          # NaN, or +-inf
-            return False
-    for j in range(table.shape[0]):
-        start = table[j, 1]
-        at = table[j, 2]
-        if table[j, 0] == _FLOAT:
-            for b in range(table[j, 3]):
-                buffer[at + b] = fbytes[start + b]
-        else:
-            for b in range(table[j, 3]):
-                buffer[at + b] = ibytes[start + b]
-    return True
-
-
-guard_cache()   # tick embeds the kernel: drop its cached code when the physics changed
+from vehicle_longdyn.physics.frame_tick import (BRAKE, FLOAT, FLOAT_VALUES, GEAR, GRADE, INT,
+                                                INT_VALUES, STEPS, THROTTLE, tick)
+from vehicle_longdyn.physics.layout import direct
 
 
 class OutputFrame:
@@ -128,6 +68,8 @@ class OutputFrame:
                 rows.append(_row(name, code, at + offset))
             at += size
         self.table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        self._bound = (None, None, None)
+        self._tick = tick
 
     def index(self) -> Dict[str, int]:
         """The position of each float value in :attr:`values`."""
@@ -135,8 +77,20 @@ class OutputFrame:
 
     def tick(self, p, tab, s, dt) -> bool:
         """:func:`tick` on this frame (the caller set :attr:`inputs` and the stamp)."""
-        return tick(p, tab, s, self.inputs, dt, self.row, self.values, self.ivalues,
-                    self._fbytes, self._ibytes, self.buffer, self.table)
+        if p is not self._bound[0] or tab is not self._bound[1] or s is not self._bound[2] \
+                or type(dt) is not float:
+            self._bind(p, tab, s, dt)
+        return self._tick(p, tab, s, self.inputs, dt, self.row, self.values, self.ivalues,
+                          self._fbytes, self._ibytes, self.buffer, self.table)
+
+    def _bind(self, p, tab, s, dt) -> None:
+        """Choose what runs :func:`tick` on these arrays, once per ``(p, tab, s)`` (a new
+        tuple after a reset or a run-time change): the ahead-of-time compiled entry when they
+        match its signature, else numba's code (:func:`~vehicle_longdyn.physics.layout.direct`;
+        checking the twelve arguments every tick would cost more than a tick's physics)."""
+        self._tick = direct(tick, p, tab, s, self.inputs, dt, self.row, self.values,
+                            self.ivalues, self._fbytes, self._ibytes, self.buffer, self.table)
+        self._bound = (p, tab, s) if type(dt) is float else (None, None, None)
 
     def set_stamp(self, sec: int, nanosec: int) -> None:
         self.ivalues[0] = sec
@@ -148,7 +102,7 @@ def _row(name: str, code: str, at: int) -> Tuple[int, int, int, int]:
     if name in FLOAT_VALUES:
         if code != 'd':
             raise ValueError(f'{name} is a double; the field is {code!r}')
-        return _FLOAT, 8 * FLOAT_VALUES.index(name), at, 8
+        return FLOAT, 8 * FLOAT_VALUES.index(name), at, 8
     if name not in INT_VALUES:
         raise ValueError(f'unknown value {name!r}: one of {FLOAT_VALUES + INT_VALUES}')
     size = {'b': 1, 'B': 1, 'h': 2, 'H': 2, 'i': 4, 'I': 4, 'q': 8, 'Q': 8}.get(code)
@@ -156,7 +110,8 @@ def _row(name: str, code: str, at: int) -> Tuple[int, int, int, int]:
         raise ValueError(f'{name} is an integer; the field is {code!r}')
     start = 8 * INT_VALUES.index(name)
     # the low-order bytes of the native int64 slot
-    return _INT, start if sys.byteorder == 'little' else start + 8 - size, at, size
+    return INT, start if sys.byteorder == 'little' else start + 8 - size, at, size
 
 
-__all__ = ['OutputFrame', 'tick', 'FLOAT_VALUES', 'INT_VALUES']
+__all__ = ['OutputFrame', 'tick', 'FLOAT_VALUES', 'INT_VALUES', 'THROTTLE', 'BRAKE', 'GEAR',
+           'GRADE', 'STEPS']

@@ -59,6 +59,7 @@ from vehicle_longdyn.nodes.sensors import SensedOutputs
 from vehicle_longdyn.nodes.settings import sim_parameter_specs, SIM_PARAMETERS
 from vehicle_longdyn.nodes.tick_clock import Due, TickClock
 from vehicle_longdyn.physics.fuel import FUELS
+from vehicle_longdyn.physics.layout import compiled_by
 from vehicle_longdyn.physics.params import ParameterError
 from vehicle_longdyn.physics.model import Simulator
 from vehicle_longdyn.physics.records import MAX_ABS_GRADE
@@ -188,6 +189,9 @@ class SimNode(Node):
     def _warm_up(self, physics_rate_hz: float) -> float:
         """Compile (or load from the cache) the kernel before any timer runs; return seconds.
 
+        With the ahead-of-time compiled entries installed (physics/precompiled.py: the tick
+        is one), nothing is compiled: numba is not even imported.
+
         A throwaway simulator runs one tick, so the first tick on the clock is on time and
         the node's own simulator is untouched.
         """
@@ -199,9 +203,11 @@ class SimNode(Node):
         _ = warm.state
         warm.energy()
         elapsed = time.perf_counter() - start
+        how = ('the ahead-of-time compiled kernel, numba not imported'
+               if compiled_by() == 'ahead-of-time' else
+               'compiled or loaded from the numba cache before the timers start')
         self.get_logger().info(f'warm-up: the physics kernel is ready after {elapsed:.2f} s '
-                               '(compiled or loaded from the numba cache before the timers '
-                               'start)')
+                               f'({how})')
         return elapsed
 
     # ------------------------------------------------------------------ inputs

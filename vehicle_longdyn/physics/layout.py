@@ -134,6 +134,25 @@ class Deferred:
         return getattr(self.dispatcher, name)
 
 
+def direct(fn, *args):
+    """What a caller that calls ``fn(*args)`` many times on the same arrays should call.
+
+    For a :class:`Deferred` with an ahead-of-time compiled entry, called from the main thread
+    before numba is in use, with ``args`` of exactly the entry's signature: the entry itself
+    (the check is made here once, not per call; keep the arrays). Otherwise numba's code
+    (compiling on the first call, as :class:`Deferred` does), or ``fn`` when numba is off.
+    """
+    if not isinstance(fn, Deferred):
+        return fn
+    if fn.entry is not None and not _STATE['materialized'] \
+            and threading.current_thread() is threading.main_thread():
+        function = precompiled_function(fn.entry)
+        if function is not None and precompiled.arguments_match(fn.entry, args):
+            return function
+    materialize()
+    return fn.dispatcher
+
+
 def precompiled_function(entry):
     """The ahead-of-time compiled function of ``entry``, or None when the installed module is
     missing, unloadable or was built from other sources (checked once per process)."""

@@ -28,6 +28,7 @@ DISABLE_ENV = 'VEHICLE_LONGDYN_AOT'
 """``VEHICLE_LONGDYN_AOT=0``: never load the entries (the JIT runs everything)."""
 
 _A = 'f8[::1]'      # a C-contiguous float64 vector (p, tab, s, the input columns)
+_B = 'u1[::1]'      # a C-contiguous byte vector (the sim node's message buffer)
 
 
 class Entry(NamedTuple):
@@ -55,12 +56,17 @@ ENTRIES = (
     Entry('gear_ratio', 'vehicle_longdyn.physics.gearbox', 'gear_ratio', 'f8', (_A, _A, 'i8')),
     Entry('delay_steps', 'vehicle_longdyn.physics.actuators', 'delay_steps', 'i8',
           ('f8', 'f8')),
+    Entry('kernel_record', 'vehicle_longdyn.physics.kernel', 'record', 'void',
+          (_A, _A, 'f8', 'f8[:, ::1]', 'i8')),
+    Entry('frame_tick', 'vehicle_longdyn.physics.frame_tick', 'tick', 'b1',
+          (_A, _A, _A, _A, 'f8', 'f8[:, ::1]', _A, 'i8[::1]', _B, _B, _B, 'i8[:, ::1]')),
 )
-"""What ``simulate(config, cycle, physics_rate_hz=...)`` calls from Python (replay's path)."""
+"""What ``simulate(config, cycle, physics_rate_hz=...)`` calls from Python (replay's path),
+and the ``sim`` node: its tick (:mod:`.frame_tick`) and ``Simulator.state``."""
 
 _BY_FUNCTION = {(e.module, e.function): e for e in ENTRIES}
 _I8 = (-2 ** 63, 2 ** 63)
-_DTYPES = {'f8': np.dtype(np.float64), 'i8': np.dtype(np.int64)}
+_DTYPES = {'f8': np.dtype(np.float64), 'i8': np.dtype(np.int64), 'u1': np.dtype(np.uint8)}
 
 
 def entry_of(module: str, function: str) -> Optional[Entry]:
