@@ -104,3 +104,67 @@ def test_mt_factor_kept_in_the_state_gives_the_same_torque():
         assert s[ice.MT_MEMO_THROTTLE] == throttle and s[ice.MT_MEMO_SET] == 1.0
         assert s[ice.MT_MEMO_LOG] == math.log1p(math.exp(p[ice.MT_A]
                                                          - p[ice.MT_B] * 100.0 * throttle))
+
+
+def test_bracket_from_any_guess_is_the_bracket():
+    """The lookup that tries the last step's interval first (``bracket_from``) finds what the
+    bisection finds whatever the guess: the right one, a neighbour, far off, -1, beyond the
+    axis."""
+    from vehicle_longdyn.physics.fuel import bracket_from
+    rng = np.random.default_rng(20261217)
+    for _ in range(150):
+        n = int(rng.integers(2, 60))
+        xs = np.cumsum(rng.uniform(0.01, 5.0, n))
+        tab = np.concatenate([[9.0], xs, [-3.0]])
+        for x in np.concatenate([rng.uniform(xs[0] - 1.0, xs[-1] + 1.0, 12), xs]):
+            want = _scan(xs, float(x))
+            for guess in (want[0], want[0] - 1, want[0] + 1, 0, n - 2, n - 1, n + 7, -1, -5,
+                          int(rng.integers(0, n))):
+                assert bracket_from(tab, 1, n, float(x), guess) == want, (n, x, guess)
+
+
+def test_wot_torque_from_any_segment_guess_is_the_torque():
+    from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
+    from vehicle_longdyn.physics.sources import ice
+    rpm = np.array([1000.0, 1800.0, 2500.0, 4000.0, 5200.0, 6500.0])
+    p, tab = _packed_wot(rpm, [140.0, 185.0, 200.0, 205.0, 190.0, 150.0])
+    x = rpm * RPM_TO_RAD_PER_S
+    for w in np.concatenate([np.linspace(x[0] - 20.0, x[-1] + 20.0, 301), x]).tolist():
+        want = ice.wot_torque(p, tab, w)
+        for guess in range(-2, len(x) + 2):
+            got, seg = ice.wot_torque_from(p, tab, w, guess)
+            assert got == want, (w, guess)
+            if x[0] < w < x[-1]:
+                assert x[seg] < w <= x[seg + 1]             # the segment that holds w
+            else:
+                assert seg == guess                         # held ends: no segment used
+
+
+def test_step_torque_and_fuel_with_the_last_intervals_are_the_stateless_ones():
+    """The step's engine torque (the full-load segment guessed from the last step) and fuel
+    booking (the BSFC map's intervals guessed) equal the stateless functions bit for bit
+    along a speed sweep up and down and jumps, linear and mt part throttle."""
+    from vehicle_longdyn.io.config import config_from_flat, load_config
+    from vehicle_longdyn.physics import fuel
+    from vehicle_longdyn.physics import state as ST
+    from vehicle_longdyn.physics.model import pack
+    from vehicle_longdyn.physics.sources import ice
+    root = pathlib.Path(__file__).resolve().parents[1]
+    sedan = load_config(str(root / 'config' / 'sedan.yaml'))
+    speeds = np.concatenate([np.linspace(60.0, 700.0, 90), np.linspace(700.0, 60.0, 90),
+                             [80.0, 650.0, 300.0, 301.0, 90.0]]).tolist()
+    for part in ('mt', 'linear'):
+        p, tab = pack(config_from_flat({'engine.part_throttle': part}, sedan))
+        s = ST.empty_state()
+        for k, w in enumerate(speeds):
+            throttle = (0.0, 0.35, 1.0)[k % 3]
+            assert ice.torque_in_step(p, tab, s, throttle, w) == ice.torque(p, tab, throttle, w)
+            for torque in (-20.0, 0.0, 3.0, 60.0, 140.0, 260.0):
+                args = (p[fuel.MODEL], tab, int(p[fuel.TABLE_OFF]), p[fuel.WILLANS_E],
+                        p[fuel.WILLANS_TF], p[fuel.WILLANS_P0], p[fuel.LHV], p[fuel.CUTOFF_W],
+                        p[fuel.IDLE_G_PER_S], throttle, w, torque)
+                rate, i, j = fuel.fuel_rate_from(*args, int(s[fuel.MAP_SPEED_INTERVAL]),
+                                                 int(s[fuel.MAP_TORQUE_INTERVAL]))
+                assert rate == fuel.fuel_rate(*args), (part, w, throttle, torque)
+                s[fuel.MAP_SPEED_INTERVAL] = i
+                s[fuel.MAP_TORQUE_INTERVAL] = j

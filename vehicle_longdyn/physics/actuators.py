@@ -32,7 +32,7 @@ import math
 from vehicle_longdyn.physics import brakes as BR
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics.errors import fail
-from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
+from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS, STATE
 from vehicle_longdyn.physics.sources import full_load_torque, source_of
 
 DELAY_CAPACITY = 1024   # physics steps of pedal history (1.023 s at 1 kHz)
@@ -122,12 +122,19 @@ def source_throttle(p, s, throttle):
     return s[SRC_THROTTLE]
 
 
-@jit
+@jit_inline
 def lag_source(p, tab, s, demand, w, dt):
-    """The source torque after its lag, N m, for the ``demand`` at source speed ``w``."""
-    tau = p[SRC_TAU]
-    if tau <= 0.0:
+    """The source torque after its lag, N m, for the ``demand`` at source speed ``w``
+    (inlined: without a lag, the default, the step pays no call)."""
+    if p[SRC_TAU] <= 0.0:
         return demand
+    return _lagged(p, tab, s, demand, w, dt)
+
+
+@jit
+def _lagged(p, tab, s, demand, w, dt):
+    """:func:`lag_source` of a source with a lag (``tau > 0``)."""
+    tau = p[SRC_TAU]
     y = s[SRC_TORQUE]
     y += (demand - y) * -math.expm1(-dt / tau)
     full = full_load_torque(p, tab, w)

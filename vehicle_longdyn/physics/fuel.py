@@ -97,20 +97,32 @@ def pack_fuel_table(speeds_rpm, torques_nm, bsfc_g_per_kwh):
 @jit
 def bracket(tab, off, n, x):
     """Index i and weight u with tab[off+i] <= x <= tab[off+i+1], clamped to the ends."""
+    return bracket_from(tab, off, n, x, -1)
+
+
+@jit
+def bracket_from(tab, off, n, x, guess):
+    """:func:`bracket`, first trying the interval ``guess`` (the one the last step found: a
+    step moves the engine's speed and torque little): the same ``(i, u)`` on a strictly
+    increasing axis, where only one interval holds ``x``; any other guess (-1, beyond the
+    axis) bisects."""
     if n < 2 or x <= tab[off]:
         return 0, 0.0
     if x >= tab[off + n - 1]:
         return n - 2, 1.0
-    # bisection (the maps have up to ~100 breakpoints per axis): the i with
-    # tab[off+i] < x <= tab[off+i+1], the same interval a scan from the start finds
-    i = 0
-    hi = n - 1
-    while hi - i > 1:
-        mid = (i + hi) // 2
-        if tab[off + mid] < x:
-            i = mid
-        else:
-            hi = mid
+    if 0 <= guess <= n - 2 and tab[off + guess] < x <= tab[off + guess + 1]:
+        i = guess
+    else:
+        # bisection (the maps have up to ~100 breakpoints per axis): the i with
+        # tab[off+i] < x <= tab[off+i+1], the same interval a scan from the start finds
+        i = 0
+        hi = n - 1
+        while hi - i > 1:
+            mid = (i + hi) // 2
+            if tab[off + mid] < x:
+                i = mid
+            else:
+                hi = mid
     return i, (x - tab[off + i]) / (tab[off + i + 1] - tab[off + i])
 
 
@@ -118,13 +130,20 @@ def bracket(tab, off, n, x):
 def bilinear(tab, off, x, y):
     """Bilinear interpolation on a packed grid ``[nx, ny, xs..., ys..., z row-major]``
     at ``tab[off]``, clamped to the grid's edges."""
+    return bilinear_from(tab, off, x, y, -1, -1)[0]
+
+
+@jit
+def bilinear_from(tab, off, x, y, guess_i, guess_j):
+    """:func:`bilinear` from the guessed intervals of x and y (:func:`bracket_from`): the
+    value and the intervals found, ``(z, i, j)``."""
     nx = int(tab[off])
     ny = int(tab[off + 1])
     xs = off + 2
     ys = xs + nx
     zs = ys + ny
-    i, u = bracket(tab, xs, nx, x)
-    j, q = bracket(tab, ys, ny, y)
+    i, u = bracket_from(tab, xs, nx, x, guess_i)
+    j, q = bracket_from(tab, ys, ny, y, guess_j)
     if nx < 2:
         u = 0.0
         i = 0
@@ -137,7 +156,7 @@ def bilinear(tab, off, x, y):
     z01 = tab[zs + i * ny + j1]
     z10 = tab[zs + i1 * ny + j]
     z11 = tab[zs + i1 * ny + j1]
-    return (1.0 - u) * ((1.0 - q) * z00 + q * z01) + u * ((1.0 - q) * z10 + q * z11)
+    return (1.0 - u) * ((1.0 - q) * z00 + q * z01) + u * ((1.0 - q) * z10 + q * z11), i, j
 
 
 @jit
@@ -160,15 +179,25 @@ def fuel_rate(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
 
     ``model`` is the code of :data:`FUEL_MODEL_CODE`; ``cutoff_w`` <= 0 disables cut-off.
     """
+    return fuel_rate_from(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
+                          cutoff_w, idle_g_per_s, throttle, w, torque, -1, -1)[0]
+
+
+@jit
+def fuel_rate_from(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
+                   cutoff_w, idle_g_per_s, throttle, w, torque, guess_i, guess_j):
+    """:func:`fuel_rate` with the map's intervals guessed (:func:`bilinear_from`):
+    ``(rate, i, j)``, the intervals the map used (the guesses where it was not used)."""
     if model < 0.5:
-        return 0.0
+        return 0.0, guess_i, guess_j
     if throttle <= 0.0:
         if cutoff_w > 0.0 and w >= cutoff_w:
-            return 0.0
-        return idle_g_per_s
+            return 0.0, guess_i, guess_j
+        return idle_g_per_s, guess_i, guess_j
     if model < 1.5:
-        return bsfc_fuel_rate(tab, off, w, torque)
-    return willans_fuel_rate(willans_e, willans_tf, willans_p0, lhv_j_per_kg, w, torque)
+        return bilinear_from(tab, off, w, max(torque, 0.0), guess_i, guess_j)
+    return (willans_fuel_rate(willans_e, willans_tf, willans_p0, lhv_j_per_kg, w, torque),
+            guess_i, guess_j)
 
 
 # ---- the component: slots, packing, booking per step --------------------------------------
@@ -176,6 +205,9 @@ def fuel_rate(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
     PARAMS.allocate('fuel', 'model', 'table_offset', 'lhv', 'willans_efficiency',
                     'willans_friction', 'willans_offset', 'cutoff_speed', 'idle_flow')
 RATE_G_PER_S, MASS_G = STATE.allocate('fuel', 'rate_g_per_s', 'mass_g')
+# the map's speed and torque intervals of the last step (a guess: any value is safe)
+MAP_SPEED_INTERVAL, MAP_TORQUE_INTERVAL = STATE.allocate('fuel', 'map_speed_interval',
+                                                         'map_torque_interval')
 E_FUEL, L_ENGINE = STATE.allocate('energy', 'fuel', 'engine')
 
 
@@ -213,9 +245,12 @@ def book(p, tab, s, throttle, w_mean, work_j, dt):
     else:
         aux_w = p[EL.AUX_W] / p[EL.ALTERNATOR_EFFICIENCY]
         torque = work_j / (w_mean * dt) + aux_w / w_mean
-        rate = fuel_rate(p[MODEL], tab, int(p[TABLE_OFF]), p[WILLANS_E], p[WILLANS_TF],
-                         p[WILLANS_P0], p[LHV], p[CUTOFF_W], p[IDLE_G_PER_S], throttle,
-                         w_mean, torque)
+        rate, i, j = fuel_rate_from(p[MODEL], tab, int(p[TABLE_OFF]), p[WILLANS_E],
+                                    p[WILLANS_TF], p[WILLANS_P0], p[LHV], p[CUTOFF_W],
+                                    p[IDLE_G_PER_S], throttle, w_mean, torque,
+                                    int(s[MAP_SPEED_INTERVAL]), int(s[MAP_TORQUE_INTERVAL]))
+        s[MAP_SPEED_INTERVAL] = i
+        s[MAP_TORQUE_INTERVAL] = j
         if rate <= 0.0:
             aux_w = 0.0   # fuel cut: the accessories are not charged (within the motoring drag)
     e_fuel = rate * dt * p[LHV] * 1e-3

@@ -151,9 +151,12 @@ def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt)
     work = s[ST.E_SRC] - e_src0
     w_mean = 0.5 * (we0 + s[ST.WE])
-    FU.book(p, tab, s, AC.source_throttle(p, s, min(max(throttle, 0.0), 1.0)), w_mean, work,
-            dt)
-    BT.book(p, tab, s, s[ST.TE], w_mean, work, dt)
+    # each books only for its powertrain (asked here: a call that returns at once is not free)
+    if p[FU.MODEL] >= 0.5:
+        FU.book(p, tab, s, AC.source_throttle(p, s, min(max(throttle, 0.0), 1.0)), w_mean,
+                work, dt)
+    if p[BT.ACTIVE] >= 0.5:
+        BT.book(p, tab, s, s[ST.TE], w_mean, work, dt)
 
 
 @jit
@@ -307,14 +310,18 @@ def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_eve
     record(p, s, dt, out, 0)
     k = 1
     t0 = s[ST.NSTEP] * dt
+    left = out_every           # steps to the next row (a count down, no division per step)
     for i in range(n_steps):
         t = t0 + i * dt
         while j + 1 < n_in and t_in[j + 1] <= t + 1e-9:
             j += 1
         step(p, tab, s, thr_in[j], brk_in[j], gear_in[j], grade_in[j], dt)
-        if (i + 1) % out_every == 0 and k < out.shape[0]:
-            record(p, s, dt, out, k)
-            k += 1
+        left -= 1
+        if left == 0:
+            left = out_every
+            if k < out.shape[0]:
+                record(p, s, dt, out, k)
+                k += 1
     return k
 
 

@@ -29,6 +29,8 @@ PARAMETER_GROUP = 'engine'
 # the throttle: held over many steps): throttle, factor, 1 once set (a zero state has none)
 MT_MEMO_THROTTLE, MT_MEMO_LOG, MT_MEMO_SET = STATE.allocate(
     'engine', 'mt_memo_throttle', 'mt_memo_log_factor', 'mt_memo_set')
+# the full-load table's segment of the last step (a guess: any value is safe)
+WOT_SEGMENT = STATE.allocate('engine', 'wot_segment')
 PART_THROTTLE_CODES = {'linear': 0.0, 'mt': 1.0, 'map': 2.0}
 MT = PART_THROTTLE_CODES['mt']
 MT_LOG_LIMIT = 700.0   # exp(709.8) is the largest double: refuse a factor beyond e^700
@@ -124,6 +126,15 @@ def wot_cubic_coefficients(x, y):
 def wot_torque(p, tab, w):
     """Full-load torque at engine speed ``w`` (rad/s): polynomial in rpm or PCHIP table
     (held at the end values beyond it; :func:`wot_cubic_coefficients`)."""
+    return wot_torque_from(p, tab, w, -1)[0]
+
+
+@jit
+def wot_torque_from(p, tab, w, guess):
+    """:func:`wot_torque` trying the table's segment ``guess`` first (the last step's: the
+    engine's speed moves little in a step), and the segment used, ``(torque, i)`` (``guess``
+    itself where none was: the polynomial, beyond the table). The same torque: only one
+    segment of the strictly increasing speeds holds ``w``."""
     off = int(p[WOT_OFF])
     n = int(p[WOT_N])
     if p[WOT_KIND] < 0.5:
@@ -131,18 +142,21 @@ def wot_torque(p, tab, w):
         acc = 0.0
         for i in range(n):
             acc = acc * rpm + tab[off + i]
-        return acc
+        return acc, guess
     xs = off
     if w <= tab[xs]:
-        return tab[off + n]
+        return tab[off + n], guess
     if w >= tab[xs + n - 1]:
-        return tab[off + 2 * n - 1]
-    i = 0
-    while tab[xs + i + 1] < w:
-        i += 1
+        return tab[off + 2 * n - 1], guess
+    if 0 <= guess <= n - 2 and tab[xs + guess] < w <= tab[xs + guess + 1]:
+        i = guess
+    else:
+        i = 0
+        while tab[xs + i + 1] < w:
+            i += 1
     t = w - tab[xs + i]
     k = off + 2 * n + i                  # m_i; c2_i n further, c3_i 2 n further
-    return tab[off + n + i] + t * (tab[k] + t * (tab[k + n] + t * tab[k + 2 * n]))
+    return tab[off + n + i] + t * (tab[k] + t * (tab[k + n] + t * tab[k + 2 * n])), i
 
 
 @jit
@@ -170,44 +184,58 @@ def torque(p, tab, throttle, w):
 def torque_in_step(p, tab, s, throttle, w):
     """:func:`torque` in the kernel's step: the mt factor of a throttle the last step used
     again is taken from the state (the same number: a throttle held over many steps costs
-    one ``log1p(exp(.))``, not one per step)."""
+    one ``log1p(exp(.))``, not one per step), and the full-load table's segment is guessed
+    from the last step's (:func:`wot_torque_from`)."""
     if p[PART_THROTTLE] != MT:
-        return torque_with(p, tab, throttle, w, 0.0)
-    if s[MT_MEMO_SET] != 1.0 or s[MT_MEMO_THROTTLE] != throttle:
-        s[MT_MEMO_LOG] = mt_log_factor(p, throttle)
-        s[MT_MEMO_THROTTLE] = throttle
-        s[MT_MEMO_SET] = 1.0
-    return torque_with(p, tab, throttle, w, s[MT_MEMO_LOG])
+        t, i = torque_from(p, tab, throttle, w, 0.0, int(s[WOT_SEGMENT]))
+    else:
+        if s[MT_MEMO_SET] != 1.0 or s[MT_MEMO_THROTTLE] != throttle:
+            s[MT_MEMO_LOG] = mt_log_factor(p, throttle)
+            s[MT_MEMO_THROTTLE] = throttle
+            s[MT_MEMO_SET] = 1.0
+        t, i = torque_from(p, tab, throttle, w, s[MT_MEMO_LOG], int(s[WOT_SEGMENT]))
+    s[WOT_SEGMENT] = i
+    return t
 
 
 @jit
 def torque_with(p, tab, throttle, w, log_factor):
     """:func:`torque` given the mt factor ``log_factor`` = :func:`mt_log_factor` of this
     throttle (unused by the other part-throttle models)."""
+    return torque_from(p, tab, throttle, w, log_factor, -1)[0]
+
+
+@jit
+def torque_from(p, tab, throttle, w, log_factor, guess):
+    """:func:`torque_with` from the full-load segment ``guess`` (:func:`wot_torque_from`):
+    ``(torque, segment)``."""
     kind = p[PART_THROTTLE]
+    i = guess
     if kind < 0.5:      # linear
-        t = throttle * wot_torque(p, tab, w) + (1.0 - throttle) * closed_throttle_torque(p, w)
+        wot, i = wot_torque_from(p, tab, w, guess)
+        t = throttle * wot + (1.0 - throttle) * closed_throttle_torque(p, w)
     elif kind < 1.5:
         # mt: T_mt = T_WOT [1 + exp(A - B th%)]^((C - rpm)/D) (part-load tests), shifted
         # linearly in throttle so that closed throttle is exactly the motoring torque:
         # T = T_mt(th) - (1 - th) (T_mt(0) - T_closed)
         # (x^y as exp(y ln x), ln(1 + e^A) of closed throttle packed once: no pow per step)
-        wot = wot_torque(p, tab, w)
+        wot, i = wot_torque_from(p, tab, w, guess)
         expo = (p[MT_C] - w * RAD_PER_S_TO_RPM) / p[MT_D]
         t_mt = wot * math.exp(expo * log_factor)
-        t_mt0 = wot * math.exp(expo * p[MT_LOG0])
+        # closed throttle has the closed-throttle factor itself: the same exp, taken once
+        t_mt0 = t_mt if log_factor == p[MT_LOG0] else wot * math.exp(expo * p[MT_LOG0])
         t = t_mt - (1.0 - throttle) * (t_mt0 - closed_throttle_torque(p, w))
     else:               # map: bilinear throttle x speed table (includes motoring)
         off = int(p[MAP_OFF])
         nt = int(p[MAP_NT])
         ns = int(p[MAP_NS])
-        i, u = bracket(tab, off, nt, throttle)
-        j, q = bracket(tab, off + nt, ns, w)
+        a, u = bracket(tab, off, nt, throttle)
+        b, q = bracket(tab, off + nt, ns, w)
         z = off + nt + ns
-        t00 = tab[z + i * ns + j]
-        t01 = tab[z + i * ns + j + 1]
-        t10 = tab[z + (i + 1) * ns + j]
-        t11 = tab[z + (i + 1) * ns + j + 1]
+        t00 = tab[z + a * ns + b]
+        t01 = tab[z + a * ns + b + 1]
+        t10 = tab[z + (a + 1) * ns + b]
+        t11 = tab[z + (a + 1) * ns + b + 1]
         t = (1 - u) * ((1 - q) * t00 + q * t01) + u * ((1 - q) * t10 + q * t11)
     w_max = p[MAX_SPEED]
     if w >= w_max:
@@ -217,4 +245,4 @@ def torque_with(p, tab, throttle, w, log_factor):
     elif w > LIMITER_START * w_max and t > 0.0:
         # the limiter fades positive torque out over the last 0.1 % (no bang-bang chatter)
         t *= (w_max - w) / ((1.0 - LIMITER_START) * w_max)
-    return t
+    return t, i
