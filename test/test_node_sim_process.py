@@ -295,9 +295,14 @@ def test_runtime_parameters_accepted_and_rejected(ros, launch_exe, params_file):
     accepted = session.set_params(environment__wind_speed=20.0,
                                   environment__wind_direction_deg=180.0)
     assert [r.successful for r in accepted] == [True, True]
-    # Odometry published before the change may still sit in the subscription's queue
-    # (CI at load saw ~12 ticks of it): let that drain before the window opens.
-    session.wait_ticks(30)
+    # The sim applies a change before it answers, and a tick never runs before its stamp
+    # (the node clock: system time here, as the probe's): every tick stamped at or after the
+    # answer ran with the head wind. Odometry published before the change may still sit in
+    # the subscription's queue however long (CI at load saw ~12 ticks of it): the window opens
+    # on the first tick stamped after the answer, whatever the queue held.
+    answered_ns = ros.node.get_clock().now().nanoseconds
+    assert ros.spin_until(lambda: stamp_ns(session.odom.last) >= answered_ns, 60.0), \
+        session.proc.output()
     head_wind = decel()
     # By hand: 0.5 rho CdA ((30 + 20)^2 - 30^2) / m = 0.5 * 1.225 * 0.66 * 1600 / 1400 = 0.46 m/s^2
     # more (less a little for the wheels' inertia and the speed lost since); 0.3 is the floor.
