@@ -40,7 +40,7 @@ def overrides(name):
 
 def drive(ros, name):
     """Step the node TICKS ticks at THROTTLE; the recorded energy topics and diagnostics."""
-    ros.add_node(SimNode(context=ros.context, parameter_overrides=overrides(name)))
+    node = ros.add_node(SimNode(context=ros.context, parameter_overrides=overrides(name)))
     rec = {topic: ros.record(Float64, topic, 1000) for topic in ENERGY + ('/speed',)}
     diag = ros.record(DiagnosticArray, '/diagnostics', 100)
     throttle = ros.publisher(Float64, '/throttle', 10)
@@ -48,7 +48,10 @@ def drive(ros, name):
     ros.publish_until_matched(throttle, Float64(data=THROTTLE))
     assert ros.spin_until(lambda: step.get_subscription_count() > 0
                           and all(r.messages == [] for r in rec.values()), 20.0)
-    ros.spin_for(0.2)
+    # the throttle in the sim's hands before the first step (what the first tick would take;
+    # a fixed wait assumed it arrives within 0.2 s)
+    assert ros.spin_until(lambda: node._inputs.take() >= 0 and node._throttle == THROTTLE,
+                          20.0)
     for k in range(1, TICKS + 1):
         step.publish(Empty())
         assert ros.spin_until(lambda: all(len(r.messages) >= k for r in rec.values()), 20.0), k
