@@ -458,3 +458,32 @@ def test_the_magic_formula_at_a_vanishing_load_stays_finite():
         assert 0.0 <= k <= 1e-300
     f, k = tyres.tyre_force_slope(p, 0.0, fz)
     assert f == 0.0 and k == pytest.approx(100.0 * bcd, rel=1e-12)
+
+
+def test_an_engaged_motor_drives_on_its_power_limit_from_rest():
+    """The EV on rigid tyres with a lossless 1 kW, 1e5 N m motor (base speed 0.01 rad/s), no
+    road load, full throttle from rest: every step gets eta P dt into the car, so by hand
+    v(t) = sqrt(2 eta P t / m_eq), eta = 0.98 x 0.98, m_eq = m + (J_f + J_r + J_out i_f^2 +
+    J_motor n^2) / r^2, from the first step on (it gave the motor's full torque for the first
+    step: 13.3 m/s after 10 ms instead of 0.099 m/s)."""
+    c = load_config('ev')
+    c = dataclasses.replace(
+        c, motor=dataclasses.replace(c.motor, max_torque_nm=1e5, max_power_w=1000.0,
+                                     loss_kc_w_per_nm2=0.0, loss_ki_w_per_rad_per_s=0.0,
+                                     loss_kw_w_per_rad2_per_s2=0.0, loss_c_w=0.0),
+        rolling_resistance=dataclasses.replace(c.rolling_resistance, f0=0.0, f1_s_per_m=0.0),
+        vehicle=dataclasses.replace(c.vehicle, drag_coefficient=0.0),
+        tyre=dataclasses.replace(c.tyre, model='rigid'))
+    n, r = 9.0, c.vehicle.wheel_radius_m
+    m_eq = c.vehicle.mass_kg + (c.wheels.front_axle_inertia_kg_m2
+                                + c.wheels.rear_axle_inertia_kg_m2
+                                + c.gearbox.output_inertia_kg_m2 * 9.0 ** 2
+                                + c.motor.inertia_kg_m2 * n * n) / r ** 2
+    eta = 0.98 * 0.98
+    sim = Simulator(c, 100.0)
+    for k in range(1, 201):
+        sim.advance(1, 1.0, 0.0, 1, 0.0)
+        want = math.sqrt(2.0 * eta * 1000.0 * 0.01 * k / m_eq)
+        assert sim.state.speed_m_per_s == pytest.approx(want, rel=1e-9), k
+        assert sim.energy()['source'] <= 1000.0 * 0.01 * k * (1.0 + 1e-12)
+    assert sim.state.speed_m_per_s == pytest.approx(1.4051, abs=1e-4)    # after 2 s

@@ -13,7 +13,8 @@ from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed
 from vehicle_longdyn.physics.layout import jit
 from vehicle_longdyn.physics.sources import common as SC
-from vehicle_longdyn.physics.sources import source_torque
+from vehicle_longdyn.physics.sources import ELECTRIC_ID, source_torque
+from vehicle_longdyn.physics.sources.electric import step_power_torque
 
 # m/s: a step that turns the car round and ends with every wheel's surface speed below this
 # comes to rest (the kernel's stop); one that ends faster goes on in the new direction, with
@@ -111,28 +112,14 @@ def dry_share(applied, capacity):
 
 
 @jit
-def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
-               n, k_rr, k_aero, a_rest):
-    """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132).
-
-    The driveline's viscous drag is implicit (it adds ``K dt / r^2`` to the mass of the step),
-    its dry drag and an absorbing source torque act with the brakes as dry friction
-    (:func:`dry_and_viscous`). ``k_rr``, ``k_aero``: the road load's speed slopes taken
-    implicitly (0: explicit), as mass ``dt k``. ``a_rest``: the static rolling resistance
-    ``A cos(theta)`` of a step that starts at rest and is not held (``f_rr`` is 0 there, sgn
-    0): dry friction against the push with the brakes (without it a car pushed off by a tail
-    wind started with no rolling resistance for a step).
-    """
-    m = p[VH.MASS]
-    r = p[VH.RADIUS]
-    v = s[ST.V]
-    w0 = driven_speed(p, s)
-    drag_d, drag_k = engaged_drag(p, tab, s, n)
-    m_eq = m + (j_axles + jpt) / (r * r)
-    m_eff = m_eq + dt * drag_k / (r * r) + dt * (k_rr + k_aero)
+def _start_forces(dt, r, m_eff, v, tw, drag_d, drag_k, w0, b_total, f_res, a_rest):
+    """The rigid step's forces for the drive torque ``tw``: ``(t_in, c_dry, c_src, f_drive,
+    f_brake_cap, f_brake, a_now, dv)``, ``a_now`` the static rolling resistance a step from
+    rest applies (to add to the road load), ``dv`` the speed change they give."""
     t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
     f_drive = t_in / r
     f_brake_cap = (b_total + c_dry + c_src) / r
+    a_now = 0.0
     if v > 0.0:
         f_brake = f_brake_cap
     elif v < 0.0:
@@ -145,12 +132,50 @@ def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_
         f_dry = min(cap, abs(push)) * (1.0 if push > 0.0 else -1.0)
         if a_rest > 0.0:
             a_now = f_dry * (a_rest / cap)
-            f_rr += a_now
-            f_res += a_now
-            f_brake = f_dry - a_now
-        else:
-            f_brake = f_dry
-    dv = dt * (f_drive - f_brake - f_res) / m_eff
+        f_brake = f_dry - a_now
+    dv = dt * (f_drive - f_brake - (f_res + a_now)) / m_eff
+    return t_in, c_dry, c_src, f_drive, f_brake_cap, f_brake, a_now, dv
+
+
+@jit
+def rigid_step(p, tab, s, dt, tw, jpt, j_axles, b_total, f_res, f_rr, f_aero, f_grade, tsrc,
+               n, k_rr, k_aero, a_rest):
+    """No-slip tyre: one degree of freedom, m_eq v' = T_w / r - T_b / r - F_R (3.126-3.132).
+
+    The driveline's viscous drag is implicit (it adds ``K dt / r^2`` to the mass of the step),
+    its dry drag and an absorbing source torque act with the brakes as dry friction
+    (:func:`dry_and_viscous`). ``k_rr``, ``k_aero``: the road load's speed slopes taken
+    implicitly (0: explicit), as mass ``dt k``. ``a_rest``: the static rolling resistance
+    ``A cos(theta)`` of a step that starts at rest and is not held (``f_rr`` is 0 there, sgn
+    0): dry friction against the push with the brakes (without it a car pushed off by a tail
+    wind started with no rolling resistance for a step). An engaged motor gives no more than
+    its max power on the mean over the step (a 1 kW, 1e5 N m motor in a 1850 kg car
+    gave its full torque for the first step from rest: 0.35 m/s, twice what 1 kW can give).
+    """
+    m = p[VH.MASS]
+    r = p[VH.RADIUS]
+    v = s[ST.V]
+    w0 = driven_speed(p, s)
+    drag_d, drag_k = engaged_drag(p, tab, s, n)
+    m_eq = m + (j_axles + jpt) / (r * r)
+    m_eff = m_eq + dt * drag_k / (r * r) + dt * (k_rr + k_aero)
+    t_in, c_dry, c_src, f_drive, f_brake_cap, f_brake, a_now, dv = _start_forces(
+        dt, r, m_eff, v, tw, drag_d, drag_k, w0, b_total, f_res, a_rest)
+    if n > 0.0 and tsrc > 0.0 and p[SC.KIND] == ELECTRIC_ID and \
+            s[ST.CLUTCH] == ST.CLUTCH_LOCKED:
+        # the motor's power limit over the step: its mean power no more than max_power
+        # (electric.step_power_torque), the step affine in the torque (forward flow)
+        gear = int(s[ST.GEAR])
+        t_new = step_power_torque(p, tsrc, n * w0, n * (v + dv) / r,
+                                  dt * DL.gear_efficiency(p, tab, gear) * n * n
+                                  / (r * r * m_eff))
+        if t_new < tsrc:
+            tsrc = t_new
+            tw = DL.wheel_torque(p, tab, gear, n, tsrc, w0)
+            t_in, c_dry, c_src, f_drive, f_brake_cap, f_brake, a_now, dv = _start_forces(
+                dt, r, m_eff, v, tw, drag_d, drag_k, w0, b_total, f_res, a_rest)
+    f_rr += a_now
+    f_res += a_now
     v_lim = p[SC.MAX_SPEED] * r / n if n > 0.0 else 0.0
     limited = False
     if n > 0.0 and s[ST.CLUTCH] == ST.CLUTCH_LOCKED and v + dv > v_lim:

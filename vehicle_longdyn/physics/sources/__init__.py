@@ -19,6 +19,7 @@ NAMES = tuple(s.NAME for s in SOURCES)
 SOURCE_IDS = {s.NAME: float(i) for i, s in enumerate(SOURCES)}
 _ICE = SOURCE_IDS[ice.NAME]
 _ELECTRIC = SOURCE_IDS[electric.NAME]
+ELECTRIC_ID = _ELECTRIC      # the motor's id in the packed ``common.KIND`` slot
 LIMITER_START = common.LIMITER_START
 
 

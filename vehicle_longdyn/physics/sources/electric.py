@@ -106,3 +106,23 @@ def free_speed(p, throttle, w, inertia, dt):
         t = max(dt - (w_base - w) * inertia / t_full, 0.0)      # the time left at the base
         w = w_base
     return math.sqrt(w * w + 2.0 * throttle * p[MAX_POWER] * t / inertia)
+
+
+@jit
+def step_power_torque(p, t, w0, w1, dw1_dt):
+    """The engaged motor's torque over a step whose end speed is affine in it: ``t`` > 0 the
+    torque at the start speed ``w0`` >= 0, ``w1`` the end speed it gives (both at the motor),
+    ``dw1_dt`` > 0 the end speed per N m. If the step's mean power ``t (w0 + w1) / 2`` exceeds
+    ``P_max``, the torque that gives exactly ``P_max`` on the mean (the root of
+    ``t' (w0 + w1 + (t' - t) dw1_dt) / 2 = P_max``), else ``t``. For a pure inertia this is the
+    exact constant-power speed, ``w1^2 = w0^2 + 2 P_max dt / J``.
+    """
+    p_max = p[MAX_POWER]
+    if not t * 0.5 * (w0 + w1) > p_max:
+        return t
+    a = 0.5 * dw1_dt
+    b = 0.5 * (w0 + w1 - t * dw1_dt)
+    root = math.sqrt(b * b + 4.0 * a * p_max)
+    if b >= 0.0:
+        return 2.0 * p_max / (b + root)
+    return (root - b) / (2.0 * a)
