@@ -93,3 +93,25 @@ def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
     nan = flat.copy()
     nan[3, 7] = np.nan
     assert not C.table_is_monotone(nan)
+
+
+@pytest.mark.parametrize('start_s', [0.0, 5.3])
+def test_ref_rows_are_numpy_s_interp_of_the_control_times_to_the_bit(start_s):
+    """The target samples of every control period (the look-ahead runs past the cycle's end)
+    against np.interp of the times the old code formed with numpy."""
+    from vehicle_longdyn.io.cycles import load_speed_cycle
+    drv = Driver(vl.load_config('sedan'))
+    d = drv._d
+    tt, vt = load_speed_cycle('udds')
+    tt = tt + start_s
+    vt = vt.copy()
+    vt[100:103] = vt[100]                                    # a flat stretch
+    n_ctrl = int((tt[-1] - tt[0]) * 10.0)
+    refs = C.ref_rows(d, tt, vt, n_ctrl)
+    n_look = int(d[C.N_LOOK])
+    assert refs.shape == (n_ctrl, C.REF_LOOK + n_look) and n_look == 5
+    t = np.arange(n_ctrl) * d[C.DT_CTRL]
+    times = [t + tt[0], t + d[C.LAUNCH_PREVIEW] + tt[0], t + d[C.PREVIEW] + tt[0],
+             t + d[C.PREVIEW] + d[C.DT_CTRL] + tt[0]]
+    times += [t + i * 0.5 + tt[0] for i in range(n_look)]
+    _bits_equal(refs, np.interp(np.stack(times, axis=1), tt, vt))

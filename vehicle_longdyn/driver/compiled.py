@@ -360,20 +360,54 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
 
 def ref_rows(d, tt, vt, n_ctrl):
     """The target samples of every control period (:func:`control`'s ``refs``, one row per
-    period, pedal time 0 = the cycle's first sample): one vectorised ``np.interp`` with each
+    period, pedal time 0 = the cycle's first sample): ``np.interp`` of the cycle at each
     time formed as the per-period :meth:`~vehicle_longdyn.driver.controller.Driver.control`
-    forms it (the same numbers to the bit)."""
-    t = np.arange(n_ctrl) * d[DT_CTRL]
+    forms it (the same numbers to the bit), in one compiled pass (:func:`fill_ref_rows`)."""
+    out = np.empty((n_ctrl, REF_LOOK + int(d[N_LOOK])))
+    # numpy's interpolation slopes, as np.interp computes them for many points
+    slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
+    fill_ref_rows(d, tt, vt, slopes, out, np.zeros(out.shape[1], dtype=np.int64))
+    return out
+
+
+@jit
+def fill_ref_rows(d, tt, vt, slopes, out, at):
+    """:func:`ref_rows` into ``out``: the sample times ``k dt + offset + t0`` of each column
+    (formed as numpy forms ``np.arange(n) * dt + offset + t0``) and ``np.interp``'s number for
+    each, with its precomputed ``slopes`` (``len(tt) - 1``) as numpy uses them for many points;
+    each column's interval (``at``, scratch) is walked forwards, its times increasing."""
+    n = tt.shape[0]
     t0 = tt[0]
-    n_look = int(d[N_LOOK])
-    x = np.empty((n_ctrl, REF_LOOK + n_look))
-    x[:, REF_NOW] = t + t0
-    x[:, REF_LAUNCH] = t + d[LAUNCH_PREVIEW] + t0
-    x[:, REF_PRE0] = t + d[PREVIEW] + t0
-    x[:, REF_PRE1] = t + d[PREVIEW] + d[DT_CTRL] + t0
-    for i in range(n_look):
-        x[:, REF_LOOK + i] = t + i * 0.5 + t0
-    return np.interp(x, tt, vt)
+    dtc = d[DT_CTRL]
+    for k in range(out.shape[0]):
+        t = float(k) * dtc
+        for c in range(out.shape[1]):
+            if c == REF_NOW:
+                x = t + t0
+            elif c == REF_LAUNCH:
+                x = t + d[LAUNCH_PREVIEW] + t0
+            elif c == REF_PRE0:
+                x = t + d[PREVIEW] + t0
+            elif c == REF_PRE1:
+                x = t + d[PREVIEW] + dtc + t0
+            else:
+                x = t + (c - REF_LOOK) * 0.5 + t0
+            if n == 1 or x > tt[n - 1] or x < tt[0]:
+                out[k, c] = interp_at(x, tt, vt)
+                continue
+            j = at[c] if tt[at[c]] <= x else 0
+            while j + 1 < n and tt[j + 1] <= x:
+                j += 1
+            at[c] = j
+            if j == n - 1 or tt[j] == x:
+                out[k, c] = vt[j]
+                continue
+            res = slopes[j] * (x - tt[j]) + vt[j]
+            if math.isnan(res):
+                res = slopes[j] * (x - tt[j + 1]) + vt[j + 1]
+                if math.isnan(res) and vt[j] == vt[j + 1]:
+                    res = vt[j]
+            out[k, c] = res
 
 
 def pack_driver(config, params, p, tab):
