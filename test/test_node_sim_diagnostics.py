@@ -45,8 +45,13 @@ def test_diagnostics_name_the_node_and_count_bad_inputs(ros):
         return any(values_of(s)['inputs_clamped'] == '1' and values_of(s)['inputs_refused'] == '1'
                    for s in got)
     assert ros.spin_until(counted, 30.0)
-    report = next(s for s in ours[0]()[count:] if values_of(s)['inputs_refused'] == '1')
+    reports = ours[0]()[count:]
+    report = next(s for s in reports if values_of(s)['inputs_clamped'] == '1'
+                  and values_of(s)['inputs_refused'] == '1')
     assert report.level == DiagnosticStatus.WARN
-    assert '1 clamped' in report.message and '1 refused' in report.message
+    # a report's message names its own period's counts: the two inputs may have been taken
+    # on either side of a period's end (a loaded machine), so each is named by one report
+    named = ' '.join(s.message for s in reports[:reports.index(report) + 1])
+    assert '1 clamped' in named and '1 refused' in named, named
     assert 'throttle = 1.7 is out of range' in values_of(report)['warnings']
     assert values_of(report)['lockstep'] == 'false' and int(values_of(report)['ticks']) > 0
