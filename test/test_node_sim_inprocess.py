@@ -160,11 +160,14 @@ def test_catch_up_is_bounded_per_callback_and_completes(ros):
     clock_pub = ros.publisher(ClockMsg, '/clock')
     assert ros.spin_until(lambda: clock_pub.get_subscription_count() > 0, 30.0)
     counts = []
-    for t_ms in (1000, 1700, 1710, 1720):
+    # each reading: wait (bounded) until its callback has run (the ticks it is owed at least),
+    # then a while for any more; a loaded machine can only delay the callback, never add ticks
+    for t_ms, owed in ((1000, 0), (1700, MAX_CATCHUP_TICKS), (1710, 71), (1720, 72)):
         msg = ClockMsg()
         msg.clock.sec, msg.clock.nanosec = divmod(t_ms * 1_000_000, 1_000_000_000)
         clock_pub.publish(msg)
-        ros.spin_until(lambda: sim.get_clock().now().nanoseconds == t_ms * 1_000_000, 30.0)
+        assert ros.spin_until(lambda: sim.get_clock().now().nanoseconds == t_ms * 1_000_000
+                              and sim._ticks >= owed and odom.messages, 30.0), t_ms
         ros.spin_for(0.1)
         counts.append(sim._ticks)
     assert counts == [0, MAX_CATCHUP_TICKS, 71, 72]
@@ -178,11 +181,13 @@ def test_clock_far_ahead_reanchors_without_skipping_physics(ros):
     odom = ros.record(Odometry, '/odom', 1000)
     clock_pub = ros.publisher(ClockMsg, '/clock')
     assert ros.spin_until(lambda: clock_pub.get_subscription_count() > 0, 30.0)
-    for t_ms in (1000, 1010, 9000, 9010):
+    for n, t_ms in enumerate((1000, 1010, 9000, 9010), start=1):
         msg = ClockMsg()
         msg.clock.sec, msg.clock.nanosec = divmod(t_ms * 1_000_000, 1_000_000_000)
         clock_pub.publish(msg)
-        ros.spin_until(lambda: sim.get_clock().now().nanoseconds == t_ms * 1_000_000, 30.0)
+        # its tick published before the next reading (a fixed wait assumed it ran by then)
+        assert ros.spin_until(lambda: sim.get_clock().now().nanoseconds == t_ms * 1_000_000
+                              and len(odom.messages) >= n, 30.0), t_ms
         ros.spin_for(0.1)
     stamps = [stamp_ns(m) // 1_000_000 for m in odom.messages]
     assert stamps == [1000, 1010, 9000, 9010]
