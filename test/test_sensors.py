@@ -157,7 +157,9 @@ def _drive(ros, extra, ticks=150):
                           and throttle.get_subscription_count() > 0
                           and all(r_sub_ready(ros, n) for n in ('/velocity', '/odom')), 20.0)
     throttle.publish(Float64(data=0.6))
-    ros.spin_for(0.1)
+    # the throttle in the sim's hands before the first step (what the first tick would take;
+    # a fixed 0.1 s wait assumed it had arrived by then)
+    assert ros.spin_until(lambda: node._inputs.take() >= 0 and node._throttle == 0.6, 20.0)
     for k in range(1, ticks + 1):
         step.publish(Empty())
         assert ros.spin_until(lambda: len(rec['truth'].messages) >= k, 20.0), k
