@@ -212,6 +212,31 @@ def test_rows_inside_a_macro_step_are_the_implicit_step_s_dense_output(sedan):
     assert np.abs(run.speed_m_per_s - fixed.speed_m_per_s).max() < 5e-3
 
 
+def test_an_event_is_located_by_bisection(sedan):
+    """FASTSim's Fusion (automatic box) at a held 35 % throttle from rest for 40 s: four
+    upshifts, each a threshold crossing and an engagement. A step that switched something
+    bounds the event: the next steps halve what is left up to it (at most log2(100) = 7
+    rejections from a 100 ms step per event) instead of growing past it after each accepted
+    step (71 rejections before, 44 now); the shifts fall on the run's own fine steps."""
+    from vehicle_longdyn.physics import kernel as K
+    from vehicle_longdyn.physics import stepper
+    from vehicle_longdyn.physics.model import initial_state, pack
+    cfg = _config('fastsim_fusion')
+    cycle = constant_inputs(40.0, throttle=0.35, gear=1)
+    p, tab = pack(cfg)
+    s = initial_state(p, tab)
+    out = np.zeros((4001, K.N_OUT))
+    ctl = stepper.control_memory(100)
+    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((2, K.N_OUT)), ctl, cycle.time_s,
+                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
+                       40000, 10, 100, out)
+    gear = out[:rows, 6]
+    events = np.count_nonzero(np.diff(gear) != 0)
+    assert events >= 8 and gear.max() >= 5                   # 4 upshifts, out and in
+    counts = stepper.step_counts(ctl)
+    assert counts['rejected'] <= 7 * events, counts
+
+
 def test_a_bad_max_step_is_one_line(sedan):
     for bad in (0.101, 0.2, 0.0015, -0.001, float('nan')):
         with pytest.raises(ValueError, match=r'max_step_s = .* is invalid: allowed 0'):

@@ -19,7 +19,8 @@ whenever the count is a multiple of ``out_every``, exactly as
   times the change of the acceleration over it) at most ``SPEED_TOL_ACCEPT`` (the next step
   is sized for ``SPEED_TOL``).
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
-  located by bisection down to one fine step, so launches, shifts, lock-up, stops and slip
+  located by bisection down to one fine step (a step that switched something bounds the
+  event under these inputs, and the steps after it halve what is left up to the bound), so launches, shifts, lock-up, stops and slip
   events happen at the fine step where the reference puts them (a shift's engagement, a
   timed event, is stepped to exactly). Where the state stays rough (a slip event) the fine
   steps go on, trying a macro step again after a doubling wait (``ctl``, kept across calls).
@@ -69,6 +70,11 @@ MAX_GROWTH = 3.0
 #: a macro step takes from the step's end rather than interpolating: tractive force, slip,
 #: acceleration, fuel rate, battery power, front/rear slip, tyre force and normal load
 HELD_CHANNELS = (3, 4, 8, 11, 13, 15, 16, 17, 18, 19, 20)
+#: ... and the channels it interpolates linearly: speed, wheel speed, engine speed, distance,
+#: front/rear wheel speed, fuel mass, state of charge (time is the row's own, the gear the
+#: step's, equal at both ends of a smooth step)
+LINEAR_CHANNELS = (1, 2, 5, 7, 9, 10, 12, 14)
+assert sorted(HELD_CHANNELS + LINEAR_CHANNELS + (0, 6)) == list(range(K.N_OUT))
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
 #: then the counts of accepted macro steps, rejected macro steps and fine steps
@@ -125,15 +131,24 @@ def _pending(p, tab, s, gear_cmd):
 
 
 @jit
-def _smooth(p, c, s):
-    """True if the macro step from checkpoint ``c`` to ``s`` switched nothing (module doc).
-    The caller starts a macro step only from a checkpoint that is not rough."""
+def _switched(c, s):
+    """True if the macro step from checkpoint ``c`` to ``s`` switched something discrete: the
+    gear, a shift target, the clutch, the standstill hold, a wheel locking or unlocking, a
+    stop or a turn-round (an event: it happened at one point inside the step)."""
     if s[ST.GEAR] != c[ST.GEAR] or s[ST.TARGET] != c[ST.TARGET] \
             or s[ST.CLUTCH] != c[ST.CLUTCH] or s[ST.STUCK] != c[ST.STUCK]:
-        return False
+        return True
     if (s[ST.WF] == 0.0) != (c[ST.WF] == 0.0) or (s[ST.WR] == 0.0) != (c[ST.WR] == 0.0):
-        return False
-    if (s[ST.V] == 0.0) != (c[ST.V] == 0.0) or s[ST.V] * c[ST.V] < 0.0:
+        return True
+    return (s[ST.V] == 0.0) != (c[ST.V] == 0.0) or s[ST.V] * c[ST.V] < 0.0
+
+
+@jit
+def _smooth(p, c, s):
+    """True if the macro step from checkpoint ``c`` to ``s`` switched nothing and the tyres
+    stayed near-linear (module doc). The caller starts a macro step only from a checkpoint
+    that is not rough."""
+    if _switched(c, s):
         return False
     if abs(s[ST.SLIPF] - c[ST.SLIPF]) > SLIP_STEP \
             or abs(s[ST.SLIPR] - c[ST.SLIPR]) > SLIP_STEP:
@@ -191,7 +206,7 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
             K.record(p, s, dt, out, n_rows)
         else:
             f = (j - done) / m
-            for col in range(out.shape[1]):
+            for col in LINEAR_CHANNELS:
                 out[n_rows, col] = ends[0, col] + f * (ends[1, col] - ends[0, col])
             for col in HELD_CHANNELS:
                 out[n_rows, col] = ends[1, col]
@@ -214,17 +229,24 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
         return _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every,
                      out, n_rows)
     left = n_steps
+    # an event (a switch, a gear threshold) known to lie at or before this fine step under
+    # these inputs: the steps towards it halve what is left up to it (bisection), instead of
+    # growing past it again after each accepted step
+    bound = -1
     while left > 0:
         done = int(s[ST.NSTEP])
         m = min(int(ctl[CTL_TRY]), left)
         if s[ST.TARGET] != ST.NO_TARGET:
             m = min(m, _steps_before_engaging(s, dt))
+        if bound > done:
+            m = min(m, max((bound - done) // 2, 1))
         rough = m > 1 and _rough(p, s)
         if m > 1 and not rough and not _pending(p, tab, s, gear_cmd):
             _copy(s, work)
             K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
             s[ST.NSTEP] = done + m
-            smooth = _smooth(p, work, s) and not _pending(p, tab, s, gear_cmd)
+            event = _switched(work, s) or _pending(p, tab, s, gear_cmd)
+            smooth = not event and _smooth(p, work, s)
             err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
             if smooth and err <= SPEED_TOL_ACCEPT:
                 n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
@@ -240,6 +262,8 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
                 continue
             _copy(work, s)
             ctl[CTL_REJECTED] += 1.0
+            if event:
+                bound = done + m
             if m >= 4:
                 # bisect towards an event; shorten by the error's estimate where smooth
                 ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
