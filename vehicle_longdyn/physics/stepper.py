@@ -20,8 +20,9 @@ whenever the count is a multiple of ``out_every``, exactly as
   is sized for ``SPEED_TOL``).
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step (a step that switched something bounds the
-  event under these inputs, and the steps after it halve what is left up to the bound), so launches, shifts, lock-up, stops and slip
-  events happen at the fine step where the reference puts them (a shift's engagement, a
+  event under these inputs, and the steps after it halve what is left up to the bound), so
+  launches, shifts, lock-up, stops and slip events happen at the fine step where the
+  reference puts them (a shift's engagement, a
   timed event, is stepped to exactly). Where the state stays rough (a slip event) the fine
   steps go on, trying a macro step again after a doubling wait (``ctl``, kept across calls).
   The output grid is kept: a row whose instant falls inside an accepted macro step is the
