@@ -42,7 +42,7 @@ import numpy as np
 from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import electrical as EL
 from vehicle_longdyn.physics.state import W_STILL
-from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
+from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS, STATE
 
 G_PER_KWH_TO_G_PER_J = 1.0 / 3.6e6
 FUEL_MODELS = ('none', 'bsfc_map', 'willans')
@@ -100,7 +100,7 @@ def bracket(tab, off, n, x):
     return bracket_from(tab, off, n, x, -1)
 
 
-@jit
+@jit_inline
 def bracket_from(tab, off, n, x, guess):
     """:func:`bracket`, first trying the interval ``guess`` (the one the last step found: a
     step moves the engine's speed and torque little): the same ``(i, u)`` on a strictly
@@ -133,7 +133,7 @@ def bilinear(tab, off, x, y):
     return bilinear_from(tab, off, x, y, -1, -1)[0]
 
 
-@jit
+@jit_inline
 def bilinear_from(tab, off, x, y, guess_i, guess_j):
     """:func:`bilinear` from the guessed intervals of x and y (:func:`bracket_from`): the
     value and the intervals found, ``(z, i, j)``."""
@@ -183,7 +183,7 @@ def fuel_rate(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
                           cutoff_w, idle_g_per_s, throttle, w, torque, -1, -1)[0]
 
 
-@jit
+@jit_inline
 def fuel_rate_from(model, tab, off, willans_e, willans_tf, willans_p0, lhv_j_per_kg,
                    cutoff_w, idle_g_per_s, throttle, w, torque, guess_i, guess_j):
     """:func:`fuel_rate` with the map's intervals guessed (:func:`bilinear_from`):

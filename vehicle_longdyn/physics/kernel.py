@@ -54,7 +54,7 @@ from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.gearbox import driven_speed, finish_engine, gear_logic, gear_ratio
-from vehicle_longdyn.physics.layout import guard_cache, jit, JIT_ENABLED  # noqa: F401
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_inline, JIT_ENABLED  # noqa: F401
 from vehicle_longdyn.physics.rigid_step import rigid_step, V_CAUGHT
 from vehicle_longdyn.physics.slip_step import slip_step
 from vehicle_longdyn.physics.sources import common as SC
@@ -159,7 +159,7 @@ def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
         BT.book(p, tab, s, s[ST.TE], w_mean, work, dt)
 
 
-@jit
+@jit_inline
 def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     """The motion over one step: gears, loads, brakes, drive, body and wheels, stopping."""
     throttle = min(max(throttle, 0.0), 1.0)

@@ -16,7 +16,7 @@ from vehicle_longdyn.physics import driveline as DL
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
-from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.layout import jit, jit_inline
 from vehicle_longdyn.physics.rigid_step import (book_road_and_source, crossing_fraction,
                                                 dry_and_viscous, dry_share, engaged_drag,
                                                 rolling_static_part, V_CAUGHT)
@@ -30,7 +30,7 @@ SIGMA_MIN = 0.01  # m, ... down to this (a lag of a few steps keeps 10 ms steps 
 J_MIN = VH.J_MIN
 
 
-@jit
+@jit_inline
 def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
     """Tyre force linearised about the step start: F0, dF/dw, dF/dv, relaxed slip weights.
 
@@ -180,7 +180,7 @@ def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f
     return dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src
 
 
-@jit
+@jit_inline
 def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
               f_grade, tsrc, n, k_rr, k_aero, a_rest):
     """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.

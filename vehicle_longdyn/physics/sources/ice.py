@@ -13,7 +13,7 @@ import numpy as np
 from vehicle_longdyn.interfaces import RAD_PER_S_TO_RPM, RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics.errors import fail
 from vehicle_longdyn.physics.fuel import bracket
-from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
+from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS, STATE
 from vehicle_longdyn.physics.maps import pchip_slopes
 from vehicle_longdyn.physics.sources.common import IDLE, INERTIA, LAUNCH, LIMITER_START, \
     MAX_SPEED
@@ -129,7 +129,7 @@ def wot_torque(p, tab, w):
     return wot_torque_from(p, tab, w, -1)[0]
 
 
-@jit
+@jit_inline
 def wot_torque_from(p, tab, w, guess):
     """:func:`wot_torque` trying the table's segment ``guess`` first (the last step's: the
     engine's speed moves little in a step), and the segment used, ``(torque, i)`` (``guess``
@@ -205,7 +205,7 @@ def torque_with(p, tab, throttle, w, log_factor):
     return torque_from(p, tab, throttle, w, log_factor, -1)[0]
 
 
-@jit
+@jit_inline
 def torque_from(p, tab, throttle, w, log_factor, guess):
     """:func:`torque_with` from the full-load segment ``guess`` (:func:`wot_torque_from`):
     ``(torque, segment)``."""
