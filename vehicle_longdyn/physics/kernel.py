@@ -32,7 +32,7 @@ Scheme (docs/model.md)
 * Standstill is explicit (Karnopp stick): at rest the vehicle stays exactly at rest while the
   external and drive forces are within what the brakes and static rolling resistance hold.
 * Dry friction stops, never reverses: the brakes, the driveline's speed-independent drag and
-  a source torque that brakes a forward-turning wheel (engine braking, regeneration) act
+  a negative source torque (engine braking, regeneration; either turning direction) act
   together as one Coulomb torque on the driven group; the driveline's viscous drag is
   implicit (:mod:`~vehicle_longdyn.physics.rigid_step`). No dissipative torque can add energy
   however light the wheels or large the torque.
