@@ -34,6 +34,9 @@ power the wheels must deliver to the vehicle body and the wheels' rotation, ``P 
 books its energies at 1 kHz; they are differenced on the same 1 s grid.  Tyre slip losses
 (which FASTSim does not model) are printed on their own line.
 
+The process CPU time of the same calls is printed too (median): FASTSim's is its quiet wall
+time on a loaded machine, so the CPU ratio is the figure to read when others share the cores.
+
 Run: python benchmarks/bench_vs_fastsim.py [--repeat 7] [--vehicle fusion|zoe] [--cycle ...]
 [--energy-only] (one call per side, no timing: the energy comparison alone)
 Prints figures, asserts nothing about time.  Exit status 1 if a result did not move with the
@@ -405,6 +408,7 @@ def measure(name, cycle, repeat, params, energy_only=False):
     vl.drive_cycle(package_config(flat, m0), (t_cyc[:30], v_cyc[:30]))
     vl.drive_cycle(package_config(flat, m0), (t_cyc[:30], v_cyc[:30]), params=params)
     fs_times, pk_times, fixed_times = [], [], []
+    fs_cpu, pk_cpu = [], []
     prev = None
     moved = True
     sd = res = cfg = run = fixed = None
@@ -413,13 +417,15 @@ def measure(name, cycle, repeat, params, energy_only=False):
         # steps), drive_cycle at the fixed 1 kHz reference; a new mass every call
         mass = m0 * (1.0 + MASS_STEP * (k + 1))
         sd = fastsim_sim(vdict, cycle + '.csv', mass)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sd.walk()
         fs_times.append(time.perf_counter() - t0)
+        fs_cpu.append(time.process_time() - c0)
         cfg = package_config(flat, mass)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run = vl.drive_cycle(cfg, (t_cyc, v_cyc))
         pk_times.append(time.perf_counter() - t0)
+        pk_cpu.append(time.process_time() - c0)
         t0 = time.perf_counter()
         fixed = vl.drive_cycle(cfg, (t_cyc, v_cyc), params=params)
         fixed_times.append(time.perf_counter() - t0)
@@ -447,6 +453,7 @@ def measure(name, cycle, repeat, params, energy_only=False):
             'battery_chemical')
     return {
         'fs_s': statistics.median(fs_times), 'pk_s': statistics.median(pk_times),
+        'fs_cpu_s': statistics.median(fs_cpu), 'pk_cpu_s': statistics.median(pk_cpu),
         'fixed_s': statistics.median(fixed_times), 'criteria': accuracy(run, fixed),
         'fs': fs_e, 'pk': pk_e, 'moved': moved, 'report': res.report,
         'fs_cycle_m': float(np.sum(np.diff(t_cyc) * 0.5 * (v_cyc[1:] + v_cyc[:-1]))),
@@ -590,6 +597,12 @@ def main(argv=None):
                   f'{c["shift_s"] * 1e3:.0f} ms (<= 10), max |slip| {c["slip"][0]:.4f} vs '
                   f'{c["slip"][1]:.4f}: {"met" if met else "NOT met"}{flag}')
     print('  (goal: ratio <= 1.0; milestone 1: <= 10x)')
+    if not args.energy_only:
+        print('  process CPU time of the same calls (median; less sensitive to the load of a '
+              'shared machine than wall time):')
+        for (name, cycle), r in results.items():
+            print(f'    {name:<8}{cycle:<7} FASTSim {r["fs_cpu_s"] * 1e3:8.2f} ms   package '
+                  f'{r["pk_cpu_s"] * 1e3:8.2f} ms   ratio {r["pk_cpu_s"] / r["fs_cpu_s"]:.2f}x')
     for (name, cycle), r in results.items():
         st = r['steps']
         if st:
