@@ -228,7 +228,7 @@ def pack(config, p, tab):
                                    eng.bsfc_g_per_kwh))
 
 
-@jit
+@jit_inline
 def book(p, tab, s, throttle, w_mean, work_j, dt):
     """Fuel over one step: the engine did ``work_j`` at mean speed ``w_mean``.
 

@@ -11,7 +11,7 @@ from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import tyres as TY
 from vehicle_longdyn.physics import vehicle as VH
-from vehicle_longdyn.physics.layout import jit, PARAMS
+from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS
 from vehicle_longdyn.physics.sources import common as SC
 from vehicle_longdyn.physics.sources import free_speed
 from vehicle_longdyn.physics.tyres import common as TC
@@ -143,7 +143,7 @@ def auto_gear(p, tab, s):
     return g
 
 
-@jit
+@jit_inline
 def gear_logic(p, tab, s, gear_cmd, throttle, dt):
     """Gear selection, shift interruption and free-engine dynamics for one step."""
     ng = int(p[N_GEARS])

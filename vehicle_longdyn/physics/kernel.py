@@ -90,7 +90,7 @@ def system_energy(p, s):
     return ke + s[ST.E_POT]
 
 
-@jit
+@jit_inline
 def _drive(p, tab, s, throttle, brake, share_brake_nm, dt):
     """Wheel torque of the driven group, powertrain inertia seen there, source torque, n.
 
