@@ -129,10 +129,14 @@ rosbag2_bagfile_information:
       nanoseconds: 765000000000
     message_count: 30605
   custom_data:
-    vehicle_longdyn.metadata:/cycle/metadata: '{"control_rate_hz": 10.0, "cycle":
-      "hwfet", "duration_s": 765.0, "max_error_km_per_h": 2.1750058704023285, "max_error_m_per_s":
-      0.6041682973339801, "max_error_time_s": 7.800000000000001, "params": "sedan.yaml",
-      "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.0660553577291536, "rms_error_m_per_s":
-      0.018348710480320444, "tool": "cycle", "violation_count": 0, "violation_duration_s":
+    vehicle_longdyn.metadata:/cycle/metadata: '{"consumption": [{"battery_wh": null,
+      "battery_wh_per_km": null, "co2_g_per_km": 139.2258778019892, "distance_km":
+      16.506541381023304, "end_s": 765.0, "fuel_g": 748.5814980660617, "fuel_l": 1.0014468201552664,
+      "l_per_100km": 6.066969433745683, "name": "cycle", "plug_wh_per_km": null, "spans":
+      [[0.0, 765.0]], "start_s": 0.0}], "control_rate_hz": 10.0, "cycle": "hwfet",
+      "duration_s": 765.0, "max_error_km_per_h": 2.174991607693513, "max_error_m_per_s":
+      0.6041643354704203, "max_error_time_s": 7.800000000000001, "params": "sedan.yaml",
+      "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.06605540042860249, "rms_error_m_per_s":
+      0.01834872234127847, "tool": "cycle", "violation_count": 0, "violation_duration_s":
       0.0, "violations": []}'
   ros_distro: jazzy

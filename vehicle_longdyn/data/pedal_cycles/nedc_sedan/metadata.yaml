@@ -129,10 +129,22 @@ rosbag2_bagfile_information:
       nanoseconds: 1179000000000
     message_count: 47165
   custom_data:
-    vehicle_longdyn.metadata:/cycle/metadata: '{"control_rate_hz": 10.0, "cycle":
-      "nedc", "duration_s": 1179.0, "max_error_km_per_h": 1.6485921023833139, "max_error_m_per_s":
-      0.45794225066203165, "max_error_time_s": 58.400000000000006, "params": "sedan.yaml",
-      "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.09533070031989907, "rms_error_m_per_s":
-      0.026480750088860854, "tool": "cycle", "violation_count": 0, "violation_duration_s":
+    vehicle_longdyn.metadata:/cycle/metadata: '{"consumption": [{"battery_wh": null,
+      "battery_wh_per_km": null, "co2_g_per_km": 182.68579540194807, "distance_km":
+      11.012265997775652, "end_s": 1179.0, "fuel_g": 655.3065557156448, "fuel_l":
+      0.8766642885828024, "l_per_100km": 7.960798338506156, "name": "cycle", "plug_wh_per_km":
+      null, "spans": [[0.0, 1179.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km":
+      null, "co2_g_per_km": 235.56726332680745, "distance_km": 4.0575348677601655,
+      "end_s": 780.0, "fuel_g": 311.3438104525949, "fuel_l": 0.41651345879945806,
+      "l_per_100km": 10.265184955252924, "name": "urban", "plug_wh_per_km": null,
+      "spans": [[0.0, 780.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km":
+      null, "co2_g_per_km": 151.83364656223006, "distance_km": 6.954731130015487,
+      "end_s": 1179.0, "fuel_g": 343.9627452630499, "fuel_l": 0.4601508297833443,
+      "l_per_100km": 6.616371232489611, "name": "extra_urban", "plug_wh_per_km": null,
+      "spans": [[780.0, 1179.0]], "start_s": 780.0}], "control_rate_hz": 10.0, "cycle":
+      "nedc", "duration_s": 1179.0, "max_error_km_per_h": 1.648588521191718, "max_error_m_per_s":
+      0.4579412558865883, "max_error_time_s": 58.400000000000006, "params": "sedan.yaml",
+      "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.09533121618503666, "rms_error_m_per_s":
+      0.026480893384732404, "tool": "cycle", "violation_count": 0, "violation_duration_s":
       0.0, "violations": []}'
   ros_distro: jazzy

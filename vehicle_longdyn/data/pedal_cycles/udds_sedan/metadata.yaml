@@ -129,10 +129,22 @@ rosbag2_bagfile_information:
       nanoseconds: 1369000000000
     message_count: 54765
   custom_data:
-    vehicle_longdyn.metadata:/cycle/metadata: '{"control_rate_hz": 10.0, "cycle":
-      "udds", "duration_s": 1369.0, "max_error_km_per_h": 2.520862274474169, "max_error_m_per_s":
-      0.7002395206872691, "max_error_time_s": 407.40000000000003, "params": "sedan.yaml",
-      "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.16316813517199047, "rms_error_m_per_s":
-      0.04532448199221957, "tool": "cycle", "violation_count": 0, "violation_duration_s":
-      0.0, "violations": []}'
+    vehicle_longdyn.metadata:/cycle/metadata: '{"consumption": [{"battery_wh": null,
+      "battery_wh_per_km": null, "co2_g_per_km": 190.4586130382681, "distance_km":
+      11.987268759647145, "end_s": 1369.0, "fuel_g": 743.6762276357108, "fuel_l":
+      0.9948845854658338, "l_per_100km": 8.299510133742249, "name": "cycle", "plug_wh_per_km":
+      null, "spans": [[0.0, 1369.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km":
+      null, "co2_g_per_km": 172.43691577206778, "distance_km": 5.777833185145497,
+      "end_s": 505.0, "fuel_g": 324.5325666507032, "fuel_l": 0.4341572798002718, "l_per_100km":
+      7.514188552837889, "name": "cold_transient", "plug_wh_per_km": null, "spans":
+      [[0.0, 505.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km": null,
+      "co2_g_per_km": 207.22766704776316, "distance_km": 6.209435574501648, "end_s":
+      1369.0, "fuel_g": 419.1436609850076, "fuel_l": 0.5607273056655621, "l_per_100km":
+      9.030245969023754, "name": "stabilized", "plug_wh_per_km": null, "spans": [[505.0,
+      1369.0]], "start_s": 505.0}], "control_rate_hz": 10.0, "cycle": "udds", "duration_s":
+      1369.0, "max_error_km_per_h": 2.5208469911198876, "max_error_m_per_s": 0.7002352753110799,
+      "max_error_time_s": 407.40000000000003, "params": "sedan.yaml", "physics_rate_hz":
+      1000.0, "rms_error_km_per_h": 0.16316766854940878, "rms_error_m_per_s": 0.04532435237483577,
+      "tool": "cycle", "violation_count": 0, "violation_duration_s": 0.0, "violations":
+      []}'
   ros_distro: jazzy

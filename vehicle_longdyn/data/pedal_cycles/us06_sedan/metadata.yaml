@@ -129,10 +129,22 @@ rosbag2_bagfile_information:
       nanoseconds: 600000000000
     message_count: 24005
   custom_data:
-    vehicle_longdyn.metadata:/cycle/metadata: '{"control_rate_hz": 10.0, "cycle":
-      "us06", "duration_s": 600.0, "max_error_km_per_h": 5.0909436484780874, "max_error_m_per_s":
-      1.4141510134661353, "max_error_time_s": 574.0, "params": "sedan.yaml", "physics_rate_hz":
-      1000.0, "rms_error_km_per_h": 0.2985769396215072, "rms_error_m_per_s": 0.082938038783752,
+    vehicle_longdyn.metadata:/cycle/metadata: '{"consumption": [{"battery_wh": null,
+      "battery_wh_per_km": null, "co2_g_per_km": 195.8158434444209, "distance_km":
+      12.883457364988388, "end_s": 600.0, "fuel_g": 821.7567713267592, "fuel_l": 1.0993401623100458,
+      "l_per_100km": 8.532959214019463, "name": "cycle", "plug_wh_per_km": null, "spans":
+      [[0.0, 600.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km": null,
+      "co2_g_per_km": 265.33596578389677, "distance_km": 2.8497034215608466, "end_s":
+      600.0, "fuel_g": 246.29683144164065, "fuel_l": 0.329494088885138, "l_per_100km":
+      11.562399314686113, "name": "city", "plug_wh_per_km": null, "spans": [[0.0,
+      130.0], [495.0, 600.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km":
+      null, "co2_g_per_km": 176.07131596097554, "distance_km": 10.033753943427543,
+      "end_s": 495.0, "fuel_g": 575.4599398851186, "fuel_l": 0.7698460734249079, "l_per_100km":
+      7.672562809148651, "name": "highway", "plug_wh_per_km": null, "spans": [[130.0,
+      495.0]], "start_s": 130.0}], "control_rate_hz": 10.0, "cycle": "us06", "duration_s":
+      600.0, "max_error_km_per_h": 5.090935037380831, "max_error_m_per_s": 1.4141486214946752,
+      "max_error_time_s": 574.0, "params": "sedan.yaml", "physics_rate_hz": 1000.0,
+      "rms_error_km_per_h": 0.29857637266543235, "rms_error_m_per_s": 0.08293788129595343,
       "tool": "cycle", "violation_count": 0, "violation_duration_s": 0.0, "violations":
       []}'
   ros_distro: jazzy

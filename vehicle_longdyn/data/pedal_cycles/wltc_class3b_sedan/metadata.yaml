@@ -129,10 +129,30 @@ rosbag2_bagfile_information:
       nanoseconds: 1800000000000
     message_count: 72005
   custom_data:
-    vehicle_longdyn.metadata:/cycle/metadata: '{"control_rate_hz": 10.0, "cycle":
-      "wltc_class3b", "duration_s": 1800.0, "max_error_km_per_h": 2.3893799148353696,
-      "max_error_m_per_s": 0.6637166430098249, "max_error_time_s": 607.4, "params":
-      "sedan.yaml", "physics_rate_hz": 1000.0, "rms_error_km_per_h": 0.12940118222312358,
-      "rms_error_m_per_s": 0.03594477283975655, "tool": "cycle", "violation_count":
-      0, "violation_duration_s": 0.0, "violations": []}'
+    vehicle_longdyn.metadata:/cycle/metadata: '{"consumption": [{"battery_wh": null,
+      "battery_wh_per_km": null, "co2_g_per_km": 177.03938186384917, "distance_km":
+      23.263627658053053, "end_s": 1800.0, "fuel_g": 1341.5608065474019, "fuel_l":
+      1.7947301759831462, "l_per_100km": 7.714747684082166, "name": "cycle", "plug_wh_per_km":
+      null, "spans": [[0.0, 1800.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km":
+      null, "co2_g_per_km": 241.68982411009642, "distance_km": 3.0936817360816566,
+      "end_s": 589.0, "fuel_g": 243.55499354922765, "fuel_l": 0.32582607832672594,
+      "l_per_100km": 10.531984416063601, "name": "low", "plug_wh_per_km": null, "spans":
+      [[0.0, 589.0]], "start_s": 0.0}, {"battery_wh": null, "battery_wh_per_km": null,
+      "co2_g_per_km": 170.42728057426612, "distance_km": 4.754960873088448, "end_s":
+      1022.0, "fuel_g": 263.9666744313507, "fuel_l": 0.35313267482454946, "l_per_100km":
+      7.4266157861185995, "name": "medium", "plug_wh_per_km": null, "spans": [[589.0,
+      1022.0]], "start_s": 589.0}, {"battery_wh": null, "battery_wh_per_km": null,
+      "co2_g_per_km": 155.41466061433636, "distance_km": 7.161206208345349, "end_s":
+      1477.0, "fuel_g": 362.52770610303975, "fuel_l": 0.48498689779670867, "l_per_100km":
+      6.7724191105058065, "name": "high", "plug_wh_per_km": null, "spans": [[1022.0,
+      1477.0]], "start_s": 1022.0}, {"battery_wh": null, "battery_wh_per_km": null,
+      "co2_g_per_km": 175.37850365460096, "distance_km": 8.2537788405376, "end_s":
+      1800.0, "fuel_g": 471.51143246378376, "fuel_l": 0.6307845250351622, "l_per_100km":
+      7.642372508663885, "name": "extra_high", "plug_wh_per_km": null, "spans": [[1477.0,
+      1800.0]], "start_s": 1477.0}], "control_rate_hz": 10.0, "cycle": "wltc_class3b",
+      "duration_s": 1800.0, "max_error_km_per_h": 2.389370527819319, "max_error_m_per_s":
+      0.6637140355053663, "max_error_time_s": 607.4, "params": "sedan.yaml", "physics_rate_hz":
+      1000.0, "rms_error_km_per_h": 0.12940176072154808, "rms_error_m_per_s": 0.03594493353376335,
+      "tool": "cycle", "violation_count": 0, "violation_duration_s": 0.0, "violations":
+      []}'
   ros_distro: jazzy
