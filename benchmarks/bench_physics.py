@@ -141,7 +141,7 @@ def main(argv=None):
                 'cfg = config_from_flat({"gearbox.mode": "auto"}, '
                 'load_config(sys.argv[1] + "/config/sedan.yaml")); c = random_cycle(%r); '
                 't0 = time.perf_counter(); r = simulate(cfg, c); '
-                'print(time.perf_counter() - t0, r.speed[-1])' % slice_s)
+                'print(time.perf_counter() - t0, r.speed_m_per_s[-1])' % slice_s)
         env = dict(os.environ, VEHICLE_LONGDYN_JIT='0')
         out = subprocess.run([sys.executable, '-c', code, str(ROOT)], capture_output=True,
                              text=True, env=env, cwd=ROOT)
