@@ -49,9 +49,14 @@ def test_diagnostics_name_the_node_and_count_bad_inputs(ros):
     report = next(s for s in reports if values_of(s)['inputs_clamped'] == '1'
                   and values_of(s)['inputs_refused'] == '1')
     assert report.level == DiagnosticStatus.WARN
-    # a report's message names its own period's counts: the two inputs may have been taken
-    # on either side of a period's end (a loaded machine), so each is named by one report
-    named = ' '.join(s.message for s in reports[:reports.index(report) + 1])
+    # a report's message names its own period's counts, and its warnings are those of the
+    # last 2 s: the two inputs may have been taken on either side of a period's end, and the
+    # clamp may be older than 2 s by the time the refusal is counted (a loaded machine), even
+    # reported before `count`; so each is looked for in the reports up to this one
+    upto = ours[0]()
+    upto = upto[:next(i for i, s in enumerate(upto) if s is report) + 1]
+    named = ' '.join(s.message for s in upto)
     assert '1 clamped' in named and '1 refused' in named, named
-    assert 'throttle = 1.7 is out of range' in values_of(report)['warnings']
+    warned = ' '.join(values_of(s)['warnings'] for s in upto)
+    assert 'throttle = 1.7 is out of range' in warned, warned
     assert values_of(report)['lockstep'] == 'false' and int(values_of(report)['ticks']) > 0

@@ -17,9 +17,10 @@ reproduce what the sim published, with the physics kernel stepping a copy of the
 each candidate (the tick's 10 physics steps, the node's own function) and comparing speed,
 distance, both wheel speeds and the three joint angles to round-off: every tick must be
 explained, or the test fails at the first tick that is not. A sample with a wrong value, on
-the wrong topic, out of order, taken before its time or never delivered while later ones
-were, is not explained. How late each sample landed is printed (a latency figure a loaded
-machine moves), never asserted.
+the wrong topic, out of order or taken before its time is not explained; a sample the sim
+never held because a later one of its topic had arrived by the same tick (superseded, as the
+node's newest-sample rule does) cannot be told from one that was dropped. How late each
+sample landed is printed (a latency figure a loaded machine moves), never asserted.
 
 The search's oracle is checked against the offline tools: the same tick-wise stepping with
 every sample on its own tick equals :func:`~vehicle_longdyn.physics.model.simulate` (the

@@ -109,6 +109,10 @@ def rcl_reason(exc: BaseException) -> str:
     return text.replace('failed to initialize rcl: ', '')
 
 
+def _ignore_signal(signum, frame) -> None:
+    """A signal that has nothing left to stop."""
+
+
 class InterruptOnce:
     """SIGINT raises KeyboardInterrupt once; after that, or once the node is stopping, never.
 
@@ -136,6 +140,9 @@ class InterruptOnce:
         """Put the handler in place (main thread only; rclpy.init must come after)."""
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, self)
+            # rclpy's shutdown puts back the SIGTERM handler it found at init; with the
+            # default one there, a SIGTERM between that and exiting() would kill the exit
+            signal.signal(signal.SIGTERM, _ignore_signal)
             self.installed = True
 
     def stopping(self) -> None:
@@ -189,6 +196,7 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
             rclpy.spin(node)
         else:
             rclpy.spin_until_future_complete(node, until(node))
+            interrupts.stopping()   # the run is over: a SIGINT now must not mark it interrupted
             status = exit_status(node)
     except ConfigError as exc:
         print(f'{prog}: {one_line(exc)}', file=sys.stderr)

@@ -42,7 +42,8 @@ def check_physics_rate(rate_hz, name: str = 'physics_rate_hz') -> float:
 #: the longest error-controlled step (``max_step_s``, the driver's control period): a macro
 #: step of the offline scheme (:mod:`~vehicle_longdyn.physics.stepper`) is accepted only where
 #: nothing switches, the tyres stay near-linear and its local error estimate is within
-#: ``stepper.SPEED_TOL``; so the scheme meets issue 13's accuracy criteria against the fixed
+#: ``stepper.SPEED_TOL_ACCEPT`` (the next step is sized for ``stepper.SPEED_TOL``); so the
+#: scheme meets issue 13's accuracy criteria against the fixed
 #: 1 kHz run on every vehicle and cycle of ``test/test_speed_scheme.py`` (with the rows inside
 #: a macro step interpolated linearly in every channel, 40-50 ms steps did not: +0.11 to
 #: +0.13 % positive tractive energy on UDDS, each pedal change's force step put on a ramp;
