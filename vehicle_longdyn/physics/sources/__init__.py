@@ -18,8 +18,7 @@ SOURCES = (ice, electric)
 NAMES = tuple(s.NAME for s in SOURCES)
 SOURCE_IDS = {s.NAME: float(i) for i, s in enumerate(SOURCES)}
 _ICE = SOURCE_IDS[ice.NAME]
-_ELECTRIC = SOURCE_IDS[electric.NAME]
-ELECTRIC_ID = _ELECTRIC      # the motor's id in the packed ``common.KIND`` slot
+ELECTRIC_ID = SOURCE_IDS[electric.NAME]      # the motor's id in the packed ``common.KIND`` slot
 LIMITER_START = common.LIMITER_START
 
 
@@ -43,7 +42,7 @@ def source_torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm):
     ``n_ratio`` is the overall ratio engaged (0 in neutral), ``share_brake_nm`` the friction
     brake torque of the driven wheels (what regeneration may replace).
     """
-    if p[common.KIND] == _ELECTRIC:
+    if p[common.KIND] == ELECTRIC_ID:
         return electric.torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm)
     return ice.torque(p, tab, throttle, w)
 
@@ -52,7 +51,7 @@ def source_torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm):
 def source_torque_in_step(p, tab, s, throttle, brake, w, n_ratio, share_brake_nm):
     """:func:`source_torque` in the kernel's step, with the step's state ``s`` (the engine
     keeps the part-throttle factor of a held throttle there; the same numbers)."""
-    if p[common.KIND] == _ELECTRIC:
+    if p[common.KIND] == ELECTRIC_ID:
         return electric.torque(p, tab, throttle, brake, w, n_ratio, share_brake_nm)
     return ice.torque_in_step(p, tab, s, throttle, w)
 
@@ -63,7 +62,7 @@ def free_speed(p, tab, s, throttle, w, inertia, dt):
     (the caller holds it within idle and max speed): the engine at its start speed's torque,
     the motor exactly on its torque-speed envelope (:func:`electric.free_speed`: its power
     limit holds over the step)."""
-    if p[common.KIND] == _ELECTRIC:
+    if p[common.KIND] == ELECTRIC_ID:
         return electric.free_speed(p, throttle, w, inertia, dt)
     return w + dt * ice.torque_in_step(p, tab, s, throttle, w) / inertia
 
@@ -71,6 +70,6 @@ def free_speed(p, tab, s, throttle, w, inertia, dt):
 @jit
 def full_load_torque(p, tab, w):
     """Full-pedal torque of the packed source at speed ``w``, N m (motor: its envelope)."""
-    if p[common.KIND] == _ELECTRIC:
+    if p[common.KIND] == ELECTRIC_ID:
         return electric.envelope(p, w)
     return ice.torque(p, tab, 1.0, w)
