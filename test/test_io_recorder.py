@@ -57,6 +57,37 @@ def test_clock_stamper_orders_by_publication_and_maps_to_sim_time():
     assert st.ready() == [] and st.ready(everything=True) == [(3000, 'c')]
 
 
+def test_clock_stamper_at_the_end_never_doubles_a_stamp():
+    """An interrupt while the newest /clock sample is still queued: speed of tick 3 has
+    arrived (published at 301, after /clock of tick 3 at 300), that /clock has not. Stamped
+    with tick 2's time it would be a second sample at 20 (the grid broken); its sim time is
+    unknown, so it is counted and not recorded. Tick 2's own speed is kept."""
+    st = ClockStamper()
+    assert st.on_clock(100, 10) and st.on_clock(200, 20)   # /clock of tick k at 100 k
+    st.push(101, ('speed', 1), stream='speed')
+    st.push(201, ('speed', 2), stream='speed')
+    st.push(301, ('speed', 3), stream='speed')
+    st.push(202, ('gear', 2), stream='gear')
+    assert st.ready() == [(10, ('speed', 1))]
+    assert st.ready(everything=True) == [(20, ('speed', 2)), (20, ('gear', 2))]
+    assert st.unknown_at_end == 1 and st.unstamped == 0
+
+
+def test_clock_stamper_at_the_end_keeps_a_stream_faster_than_the_clock():
+    """A stream that had several messages on one clock sample (a /clock slower than the
+    topic) keeps all of them at the end, at the newest sample's time, as before."""
+    st = ClockStamper()
+    assert st.on_clock(100, 10)
+    for source in (101, 102, 103):
+        st.push(source, ('speed', source), stream='speed')
+    assert st.on_clock(200, 20)
+    assert [stamp for stamp, _ in st.ready()] == [10, 10, 10]
+    st.push(201, ('speed', 201), stream='speed')
+    st.push(202, ('speed', 202), stream='speed')
+    assert st.ready(everything=True) == [(20, ('speed', 201)), (20, ('speed', 202))]
+    assert st.unknown_at_end == 0
+
+
 def test_clock_stamper_keeps_publication_order_across_streams_that_arrive_late():
     """A subscriber behind its publisher takes one topic's backlog before another's: speed of
     ticks 2 and 3 arrives before wheel_speed of tick 2. Nothing is released ahead of a stream

@@ -120,17 +120,29 @@ class ClockStamper:
     one topic may arrive after a later one of another. A message is released only once every
     stream still delivering (its newest message published within ``stale_ns`` of the newest
     clock sample) has delivered one published at or after it.
+
+    At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
+    still be queued while messages of their ticks have arrived. A stream that has never had
+    two messages on one clock sample (the sim's: one per tick) and already has one after the
+    newest clock sample cannot place a further one: its clock sample is one not received, so
+    its sim time is unknown. Such a message is counted in :attr:`unknown_at_end` and dropped
+    rather than stamped with the time of the message before it (a doubled stamp).
     """
 
     def __init__(self, history: int = 20000, stale_ns: int = 500_000_000):
         self._sources: List[int] = []
         self._values: List[int] = []
-        self._pending: List[Tuple[int, int, Hashable]] = []
+        self._pending: List[Tuple[int, int, Any, Optional[Hashable]]] = []
         self._latest: Dict[Hashable, int] = {}
         self._history = history
         self._stale_ns = stale_ns
         self._order = 0
         self.unstamped = 0
+        self.unknown_at_end = 0
+        # per stream: the clock sample (its publication time) its last stamped message got,
+        # and whether two of its messages ever got the same one
+        self._last_sample: Dict[Hashable, int] = {}
+        self._several: Dict[Hashable, bool] = {}
 
     def on_clock(self, source_ns: int, sim_ns: int) -> bool:
         """Add a clock sample; False if it is out of order (a second clock source: ignored)."""
@@ -145,7 +157,7 @@ class ClockStamper:
 
     def push(self, source_ns: int, item: Any, stream: Optional[Hashable] = None) -> None:
         self._order += 1
-        self._pending.append((int(source_ns), self._order, item))
+        self._pending.append((int(source_ns), self._order, item, stream))
         if stream is not None:
             self._latest[stream] = max(self._latest.get(stream, 0), int(source_ns))
 
@@ -165,10 +177,19 @@ class ClockStamper:
             self._pending = [p for p in self._pending if p[0] >= cutoff]
         batch.sort(key=lambda p: (p[0], p[1]))
         out = []
-        for source_ns, _, item in batch:
+        for source_ns, _, item, stream in batch:
             if not self._sources or source_ns < self._sources[0]:
                 self.unstamped += 1
                 continue
-            k = bisect.bisect_right(self._sources, source_ns) - 1
-            out.append((self._values[max(k, 0)], item))
+            k = max(bisect.bisect_right(self._sources, source_ns) - 1, 0)
+            sample = self._sources[k]
+            if stream is not None:
+                repeat = self._last_sample.get(stream) == sample
+                if repeat and everything and k == len(self._sources) - 1 \
+                        and not self._several.get(stream, False):
+                    self.unknown_at_end += 1      # its clock sample was not received
+                    continue
+                self._several[stream] = self._several.get(stream, False) or repeat
+                self._last_sample[stream] = sample
+            out.append((self._values[k], item))
         return out

@@ -50,7 +50,9 @@ metadata (see "Time" for the stamps):
     ``start_speed_m_per_s``, ``end_speed_m_per_s``, ``alternate_direction``, ``watch_only``,
     ``runs_planned``, ``runs_completed``, ``complete``, ``ended_by`` (null while recording,
     then "done" | "interrupted" | "error: ..."), ``recording`` (``speed_samples``, ``gaps``,
-    ``doubled_stamps``: a node that fell behind a too-fast sim; ``unstamped``), and ``runs``:
+    ``doubled_stamps``: a node that fell behind a too-fast sim; ``unstamped``: published
+    before the first ``/clock`` sample; ``unknown_at_end``: published, at an interrupt, after
+    the last ``/clock`` sample received, on a clock sample still queued), and ``runs``:
     a list of ``{"run", "direction", "start_ns", "end_ns", "start_s", "end_s", "partial",
     "status"}`` with times on the bag's log-time clock (``start_s = start_ns / 1e9``) and
     ``status`` "complete" | "partial" (interrupted) | "aborted" (watch-only: gear engaged).
@@ -231,12 +233,18 @@ class CoastdownNode(Node):
         """Handle, in publication order, the messages published before the newest /clock
         sample (all of them with ``everything``), each at its sim time (ClockStamper)."""
         unstamped = self._stamper.unstamped
+        unknown = self._stamper.unknown_at_end
         for stamp_ns, (name, value) in self._stamper.ready(everything):
             self._handle(name, value, stamp_ns)
         if unstamped == 0 < self._stamper.unstamped:
             # published while discovery was still matching /clock: no known sim time
             self.get_logger().info('messages published before the first /clock sample are '
                                    'not recorded (their sim time is unknown)')
+        if self._stamper.unknown_at_end > unknown:
+            # at the end: their /clock sample was still queued when the node stopped
+            self.get_logger().info(f'{self._stamper.unknown_at_end - unknown} messages '
+                                   'published after the last /clock sample received are not '
+                                   'recorded (their sim time is unknown)')
 
     def _handle(self, name: str, value, stamp_ns: int) -> None:
         """Record one message at ``stamp_ns`` and feed the state machine."""
@@ -326,7 +334,8 @@ class CoastdownNode(Node):
             'runs_completed': self.procedure.completed,
             'complete': self.procedure.completed >= s.runs,
             'ended_by': self._ended_by, 'runs': [r.as_dict() for r in self.procedure.runs],
-            'recording': dict(self._grid, unstamped=self._stamper.unstamped),
+            'recording': dict(self._grid, unstamped=self._stamper.unstamped,
+                              unknown_at_end=self._stamper.unknown_at_end),
         }
 
     def _write_metadata(self) -> None:
