@@ -11,7 +11,7 @@ import pytest
 
 import vehicle_longdyn as vl
 from vehicle_longdyn.driver import compiled as C
-from vehicle_longdyn.driver import Driver
+from vehicle_longdyn.driver import Driver, DriverParams
 
 
 def _bits_equal(got, want):
@@ -95,23 +95,100 @@ def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
     assert not C.table_is_monotone(nan)
 
 
+@pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
+def test_interp_from_walking_forwards_is_numpy_s_interp_to_the_bit(n):
+    """Many points in non-decreasing order, each from the interval of the point before."""
+    rng = np.random.default_rng(100 + n)
+    for trial in range(10):
+        xp = np.sort(rng.uniform(-5.0, 5.0, n))
+        if n > 3 and trial % 2:
+            xp[1:3] = xp[1]                                   # a tie
+        fp = rng.uniform(-10.0, 10.0, n)
+        x = np.sort(np.concatenate([rng.uniform(-6.0, 6.0, 80), xp, np.nextafter(xp, np.inf),
+                                    np.nextafter(xp, -np.inf), [-np.inf, np.inf]]))
+        with np.errstate(divide='ignore', invalid='ignore'):     # (the tie: numpy's too)
+            slopes = (fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1]) if n > 1 else np.zeros(0)
+        got, j = [], 0
+        for v in x:
+            value, j = C.interp_from(float(v), j, xp, fp, slopes)
+            got.append(value)
+        _bits_equal(got, np.interp(x, xp, fp))
+        # a NaN, and a point before the last one (searched from the start again)
+        _bits_equal([C.interp_from(np.nan, 0, xp, fp, slopes)[0]],
+                    [np.interp(np.nan, xp, fp)])
+        _bits_equal([C.interp_from(float(x[3]), n - 1, xp, fp, slopes)[0]],
+                    [np.interp(x[3], xp, fp)])
+
+
+@pytest.mark.parametrize('name', ['sedan', 'ev'])
 @pytest.mark.parametrize('start_s', [0.0, 5.3])
-def test_ref_rows_are_numpy_s_interp_of_the_control_times_to_the_bit(start_s):
+def test_ref_rows_are_numpy_s_interp_of_the_control_times_to_the_bit(name, start_s):
     """The target samples of every control period (the look-ahead runs past the cycle's end)
-    against np.interp of the times the old code formed with numpy."""
+    against np.interp of the times the old code formed with numpy; the upshift look-ahead only
+    for the manual gearbox (the sedan), the automatic (the ev) reads none."""
     from vehicle_longdyn.io.cycles import load_speed_cycle
-    drv = Driver(vl.load_config('sedan'))
+    drv = Driver(vl.load_config(name))
     d = drv._d
     tt, vt = load_speed_cycle('udds')
     tt = tt + start_s
     vt = vt.copy()
     vt[100:103] = vt[100]                                    # a flat stretch
     n_ctrl = int((tt[-1] - tt[0]) * 10.0)
-    refs = C.ref_rows(d, tt, vt, n_ctrl)
-    n_look = int(d[C.N_LOOK])
-    assert refs.shape == (n_ctrl, C.REF_LOOK + n_look) and n_look == 5
-    t = np.arange(n_ctrl) * d[C.DT_CTRL]
+    refs = C.ref_rows(d, tt, vt, n_ctrl + 1)
+    n_look = int(d[C.N_LOOK]) if drv.manual else 0
+    assert refs.shape == (n_ctrl + 1, C.REF_LOOK + n_look)
+    assert n_look == (5 if name == 'sedan' else 0)
+    t = np.arange(n_ctrl + 1) * d[C.DT_CTRL]
     times = [t + tt[0], t + d[C.LAUNCH_PREVIEW] + tt[0], t + d[C.PREVIEW] + tt[0],
              t + d[C.PREVIEW] + d[C.DT_CTRL] + tt[0]]
     times += [t + i * 0.5 + tt[0] for i in range(n_look)]
     _bits_equal(refs, np.interp(np.stack(times, axis=1), tt, vt))
+
+
+def test_ref_rows_with_a_preview_interpolate_its_own_times():
+    """With preview_s > 0 the preview's column is not the current target's copy."""
+    from vehicle_longdyn.io.cycles import load_speed_cycle
+    drv = Driver(vl.load_config('sedan'), DriverParams(preview_s=0.35))
+    d = drv._d
+    tt, vt = load_speed_cycle('nedc')
+    n = int(tt[-1] * 10.0) + 1
+    refs = C.ref_rows(d, tt, vt, n)
+    t = np.arange(n) * d[C.DT_CTRL]
+    _bits_equal(refs[:, C.REF_PRE0], np.interp(t + 0.35 + tt[0], tt, vt))
+    _bits_equal(refs[:, C.REF_PRE1], np.interp(t + 0.35 + d[C.DT_CTRL] + tt[0], tt, vt))
+    assert not np.array_equal(refs[:, C.REF_PRE0], refs[:, C.REF_NOW])
+
+
+@pytest.mark.parametrize('name', ['sedan', 'diesel_van', 'ev', 'textbook_ctp', 'fusion'])
+def test_source_tables_are_source_torque_of_every_cell_to_the_bit(name):
+    """The driver's torque table (per-column mt factor, per-row full-load segment) against
+    the source's torque called for each cell, as the table was filled before."""
+    import json
+    import pathlib
+    from vehicle_longdyn.physics.model import pack
+    from vehicle_longdyn.physics.sources import full_load_torque, source_torque
+    if name == 'fusion':
+        data = pathlib.Path(__file__).parent / 'data' / 'fastsim_fusion.json'
+        config = vl.config_from_flat(json.loads(data.read_text()))
+    else:
+        config = vl.load_config(name)
+    drv = Driver(config)
+    p, tab = pack(config)
+    want = np.array([[source_torque(p, tab, float(th), 0.0, float(w), 0.0, 0.0)
+                      for th in C.THROTTLE_GRID] for w in drv.w_grid])
+    _bits_equal(drv.torque_table, want)
+    _bits_equal(drv.wot_table, [full_load_torque(p, tab, float(w)) for w in drv.w_grid])
+    assert drv.torque_table.shape == (C.N_SPEEDS, C.THROTTLE_GRID.size)
+    assert np.ptp(drv.torque_table) > 10.0                 # a real map, not a constant
+
+
+def test_road_table_is_the_road_load_at_each_speed():
+    """The road-load table against the road load by hand: F0 + F1 v + F2 v^2 in still air
+    on a flat road (road_load.mode coefficients)."""
+    config = vl.load_config('sedan')
+    drv = Driver(config)
+    f0, f1, f2 = (config.road_load_f0_n, config.road_load_f1_n_per_m_per_s,
+                  config.road_load_f2_n_per_m2_per_s2)
+    v = drv.v_grid
+    assert config.environment.wind_speed_m_per_s == 0.0
+    assert np.allclose(drv.road_table[1:], f0 + f1 * v[1:] + f2 * v[1:] ** 2, rtol=1e-12)

@@ -110,6 +110,82 @@ def test_bad_arrays_are_refused_with_one_line():
         trace_report([0.0, 1.0], [0.0, np.nan], [0.0], [0.0])
 
 
+GOOD = ([0.0, 1.0, 2.0], [0.0, 1.0, 0.5])
+SHAPE = 'time and speed must be 1-D arrays of one length'
+BAD = {
+    'a NaN speed': (([0.0, 1.0, 2.0], [0.0, np.nan, 0.5]), 'time and speed must be finite'),
+    'an inf time': (([0.0, np.inf, 2.0], [0.0, 1.0, 0.5]), 'time and speed must be finite'),
+    'a repeated time': (([0.0, 1.0, 1.0], [0.0, 1.0, 0.5]), 'time must increase strictly'),
+    'a time going back': (([0.0, 2.0, 1.0], [0.0, 1.0, 0.5]), 'time must increase strictly'),
+    'two lengths': (([0.0, 1.0, 2.0], [0.0, 1.0]), SHAPE),
+    'no sample': (([], []), SHAPE),
+}
+
+
+@pytest.mark.parametrize('case', sorted(BAD))
+def test_each_bad_trace_is_named_in_one_line(case):
+    """The target's checks before the actual's in trace_report, the actual's first in
+    trace_violations (as the numpy checks ran); the message names the trace."""
+    bad, message = BAD[case]
+    for fn, first in ((trace_report, 'target'), (trace_violations, 'actual')):
+        with pytest.raises(ValueError, match=f'^target: {message}') as exc:
+            fn(*bad, *GOOD)
+        assert '\n' not in str(exc.value)
+        with pytest.raises(ValueError, match=f'^actual: {message}'):
+            fn(*GOOD, *bad)
+        with pytest.raises(ValueError, match=f'^{first}: '):
+            fn(*bad, *bad)
+    for kwargs in ({'speed_tol_m_per_s': -1.0}, {'time_tol_s': np.nan}):
+        with pytest.raises(ValueError, match=f'^{next(iter(kwargs))} = .* is invalid'):
+            trace_report(*GOOD, *GOOD, **kwargs)
+        with pytest.raises(ValueError, match='^target: '):      # the arrays' checks first
+            trace_report(*BAD['a NaN speed'][0], *GOOD, **kwargs)
+
+
+def _report_by_numpy(tt, vt, t, v, tol_v=TOL, tol_t=1.0):
+    """The report as numpy computes it (the formulas of the module docstring, the envelope by
+    the loop over each window's knots below): RMS, maximum error, and per sample the excess
+    beyond the band."""
+    target = np.interp(t, tt, vt)
+    err = v - target
+    k = int(np.argmax(np.abs(err)))
+    lo, hi = _envelope_by_loop(tt, vt, t, tol_t)
+    lo, hi = lo - tol_v, hi + tol_v
+    excess = np.where(v > hi, v - hi, np.where(v < lo, v - lo, 0.0))
+    return float(np.sqrt(np.mean(err * err))), float(abs(err[k])), float(t[k]), excess
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_report_equals_numpy_s_formulas_to_the_bit(seed):
+    """Noisy 10 Hz traces around 1 Hz and uneven targets, starting before, at and after the
+    target: RMS and maximum error equal to the bit, each violation where the numpy excess is
+    non-zero, its worst sample the largest excess of the run."""
+    rng = np.random.default_rng(seed)
+    n = 200
+    tt = np.arange(n) * 1.0 + (0.0, 3.7, 0.0, 1.0)[seed] if seed != 2 else \
+        np.cumsum(rng.uniform(0.2, 2.0, n))
+    vt = np.clip(np.cumsum(rng.normal(0.0, 1.0, n)), 0.0, None)
+    t = np.arange(tt[0] - 2.0, tt[-1] + 2.0, 0.1)
+    v = np.interp(t, tt, vt) + rng.normal(0.0, 0.4, t.size) * (1.0 + 2.0 * (seed % 2))
+    rms, max_err, max_t, excess = _report_by_numpy(tt, vt, t, v)
+    rep = trace_report(tt, vt, t, v)
+    assert (rep.rms_error_m_per_s, rep.max_error_m_per_s, rep.max_error_time_s) == \
+        (rms, max_err, max_t)
+    bad = np.flatnonzero(excess)
+    assert rep.violation_count > 0 and bad.size > rep.violation_count
+    covered = np.zeros(t.size, dtype=bool)
+    for viol in rep.violations:
+        run = (t >= viol.start_s) & (t <= viol.end_s)
+        assert np.all(excess[run] != 0.0)
+        covered |= run
+        k = np.flatnonzero(run)[np.argmax(np.abs(excess[run]))]
+        assert viol.worst_excess_m_per_s == excess[k]
+        assert viol.actual_speed_m_per_s == v[k]
+        assert viol.target_speed_m_per_s == np.interp(t[k], tt, vt)
+    assert np.array_equal(covered, excess != 0.0)
+    assert trace_violations(tt, vt, t, v) == rep.violations
+
+
 def _envelope_by_loop(tt, vt, t, tol):
     """The envelope by hand: per sample, the target at both window ends and every knot
     strictly inside the window (a plain loop)."""

@@ -19,10 +19,12 @@ import math
 import numpy as np
 
 from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import road_load
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
-from vehicle_longdyn.physics.sources import full_load_torque, source_torque
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc, jit_inline
+from vehicle_longdyn.physics.sources import (common, ELECTRIC_ID, full_load_torque, ice,
+                                             source_torque)
 
 THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
 N_SPEEDS = 131          # engine speed grid of the torque tables, 0..max speed
@@ -39,13 +41,33 @@ KICKDOWN_WOT_S = 0.5        # full throttle this long lets the speed error choos
  KICKDOWN_S, MONOTONE, N_CONST) = range(31)
 
 
-@jit_alloc
-def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot):
-    """Source torque over (speed, throttle) and the full-load torque over speed, N m."""
+@jit
+def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot, log_factor):
+    """Source torque over (speed, throttle) and the full-load torque over speed, N m
+    (``log_factor``: scratch of the throttle grid's size).
+
+    The engine's cells are :func:`~vehicle_longdyn.physics.sources.source_torque`'s numbers
+    (:func:`~vehicle_longdyn.physics.sources.ice.torque`) without its work repeated per
+    cell: the mt part-throttle factor of each throttle taken once per column, not once per
+    cell, and the full-load table's segment of a speed found once per row
+    (:func:`~vehicle_longdyn.physics.sources.ice.torque_from` from the last cell's segment:
+    one segment holds the speed, so the same torque). 2.2x (mt) and 1.7x (linear) faster."""
+    if p[common.KIND] == ELECTRIC_ID:
+        for i in range(w_grid.shape[0]):
+            w = w_grid[i]
+            for j in range(thr_grid.shape[0]):
+                torque[i, j] = source_torque(p, tab, thr_grid[j], 0.0, w, 0.0, 0.0)
+            wot[i] = full_load_torque(p, tab, w)
+        return
+    mt = p[ice.PART_THROTTLE] == ice.MT
+    for j in range(thr_grid.shape[0]):
+        log_factor[j] = ice.mt_log_factor(p, thr_grid[j]) if mt else 0.0
+    segment = -1
     for i in range(w_grid.shape[0]):
         w = w_grid[i]
         for j in range(thr_grid.shape[0]):
-            torque[i, j] = source_torque(p, tab, thr_grid[j], 0.0, w, 0.0, 0.0)
+            t, segment = ice.torque_from(p, tab, thr_grid[j], w, log_factor[j], segment)
+            torque[i, j] = t
         wot[i] = full_load_torque(p, tab, w)
 
 
@@ -82,6 +104,31 @@ def interp_at(x, xp, fp):
     return _interp_on(x, lo, n, xp[lo], xp[lo + 1] if lo + 1 < n else xp[lo], fp)
 
 
+@jit_inline
+def interp_from(x, j, xp, fp, slopes):
+    """``np.interp(x, xp, fp)`` of one of many points ``x`` visited in non-decreasing order,
+    and the interval it lies on: ``(value, j)``. ``j`` is the interval of the point before
+    (0 for the first), walked forwards instead of searched; ``slopes`` are numpy's
+    interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
+    precomputes for many points. The same number as ``np.interp`` to the bit: its interval
+    (the last with ``xp[j] <= x``), its formula and its special cases (ends, NaN)."""
+    n = xp.shape[0]
+    if n == 1 or not xp[0] <= x <= xp[n - 1]:        # outside, or NaN
+        return interp_at(x, xp, fp), j
+    if xp[j] > x:               # (an earlier point than the last: search from the start)
+        j = 0
+    while j + 1 < n and xp[j + 1] <= x:
+        j += 1
+    if j == n - 1 or xp[j] == x:
+        return fp[j], j
+    res = slopes[j] * (x - xp[j]) + fp[j]
+    if math.isnan(res):
+        res = slopes[j] * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(res) and fp[j] == fp[j + 1]:
+            res = fp[j]
+    return res, j
+
+
 @jit
 def _interp_on(x, j, n, x0, x1, fp):
     """numpy's interpolation on interval ``j`` (``x0 = xp[j] <= x < x1 = xp[j + 1]``),
@@ -99,7 +146,18 @@ def _interp_on(x, j, n, x0, x1, fp):
 
 def table_is_monotone(torque) -> bool:
     """True if every speed row of the torque table is non-decreasing in throttle (NaN: no)."""
-    return bool(np.all(np.diff(torque, axis=1) >= 0.0))
+    return bool(_rows_non_decreasing(np.ascontiguousarray(torque, dtype=np.float64)))
+
+
+@jit
+def _rows_non_decreasing(table):
+    """``np.all(np.diff(table, axis=1) >= 0.0)`` of a 2-D table, in one pass that stops at
+    the first step down (or NaN)."""
+    for i in range(table.shape[0]):
+        for j in range(table.shape[1] - 1):
+            if not table[i, j + 1] - table[i, j] >= 0.0:
+                return False
+    return True
 
 
 @jit
@@ -358,12 +416,16 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     return n_rows
 
 
-def ref_rows(d, tt, vt, n_ctrl):
+def ref_rows(d, tt, vt, n_rows):
     """The target samples of every control period (:func:`control`'s ``refs``, one row per
-    period, pedal time 0 = the cycle's first sample): ``np.interp`` of the cycle at each
-    time formed as the per-period :meth:`~vehicle_longdyn.driver.controller.Driver.control`
-    forms it (the same numbers to the bit), in one compiled pass (:func:`fill_ref_rows`)."""
-    out = np.empty((n_ctrl, REF_LOOK + int(d[N_LOOK])))
+    period, ``n_rows`` rows, pedal time 0 = the cycle's first sample): ``np.interp`` of the
+    cycle at each time formed as the per-period
+    :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same numbers to
+    the bit), in one compiled pass (:func:`fill_ref_rows`). Only the samples the control law
+    reads: without a manual gearbox (``d[MANUAL]`` 0) no upshift look-ahead, the rows end at
+    ``REF_LOOK``."""
+    n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
+    out = np.empty((n_rows, REF_LOOK + n_look))
     # numpy's interpolation slopes, as np.interp computes them for many points
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
     fill_ref_rows(d, tt, vt, slopes, out, np.zeros(out.shape[1], dtype=np.int64))
@@ -374,11 +436,13 @@ def ref_rows(d, tt, vt, n_ctrl):
 def fill_ref_rows(d, tt, vt, slopes, out, at):
     """:func:`ref_rows` into ``out``: the sample times ``k dt + offset + t0`` of each column
     (formed as numpy forms ``np.arange(n) * dt + offset + t0``) and ``np.interp``'s number for
-    each, with its precomputed ``slopes`` (``len(tt) - 1``) as numpy uses them for many points;
-    each column's interval (``at``, scratch) is walked forwards, its times increasing."""
-    n = tt.shape[0]
+    each (:func:`interp_from`, numpy's precomputed ``slopes``); each column's interval
+    (``at``, scratch) is walked forwards, its times increasing. Without a preview
+    (``d[PREVIEW]`` 0) the preview's column is the current target's: ``t + 0 + t0`` is
+    ``t + t0`` to the bit, the sample is copied."""
     t0 = tt[0]
     dtc = d[DT_CTRL]
+    same_pre0 = d[PREVIEW] == 0.0
     for k in range(out.shape[0]):
         t = float(k) * dtc
         for c in range(out.shape[1]):
@@ -387,34 +451,22 @@ def fill_ref_rows(d, tt, vt, slopes, out, at):
             elif c == REF_LAUNCH:
                 x = t + d[LAUNCH_PREVIEW] + t0
             elif c == REF_PRE0:
+                if same_pre0:
+                    out[k, c] = out[k, REF_NOW]
+                    continue
                 x = t + d[PREVIEW] + t0
             elif c == REF_PRE1:
                 x = t + d[PREVIEW] + dtc + t0
             else:
                 x = t + (c - REF_LOOK) * 0.5 + t0
-            if n == 1 or x > tt[n - 1] or x < tt[0]:
-                out[k, c] = interp_at(x, tt, vt)
-                continue
-            j = at[c] if tt[at[c]] <= x else 0
-            while j + 1 < n and tt[j + 1] <= x:
-                j += 1
-            at[c] = j
-            if j == n - 1 or tt[j] == x:
-                out[k, c] = vt[j]
-                continue
-            res = slopes[j] * (x - tt[j]) + vt[j]
-            if math.isnan(res):
-                res = slopes[j] * (x - tt[j + 1]) + vt[j + 1]
-                if math.isnan(res) and vt[j] == vt[j + 1]:
-                    res = vt[j]
-            out[k, c] = res
+            out[k, c], at[c] = interp_from(x, at[c], tt, vt, slopes)
 
 
 def pack_driver(config, params, p, tab):
     """The driver's constants and tables for :func:`drive_loop`:
     ``(d, ratios, eta, w_grid, torque, wot, v_grid, road)``."""
     from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
-    from vehicle_longdyn.physics import road_load, sources
+    from vehicle_longdyn.physics import sources
     from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
     veh = config.vehicle
     ng = config.n_gears
@@ -455,14 +507,20 @@ def pack_driver(config, params, p, tab):
     w_grid = np.linspace(0.0, w_max, N_SPEEDS)
     torque = np.empty((N_SPEEDS, THROTTLE_GRID.size))
     wot = np.empty(N_SPEEDS)
-    fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot)
+    fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot, np.empty(THROTTLE_GRID.size))
     d[MONOTONE] = 1.0 if table_is_monotone(torque) else 0.0
     v_top = w_max * veh.wheel_radius_m / min(ratios.min(), 1e9) * 1.05 + 1.0
     v_grid = np.linspace(0.0, v_top, N_ROAD)
     road = np.empty(N_ROAD)
-    for i in range(N_ROAD):
-        road[i] = road_load.total(p, v_grid[i], 0.0)        # (3.37), flat road
+    fill_road_table(p, v_grid, road)
     return d, ratios, eta, w_grid, torque, wot, v_grid, road
+
+
+@jit
+def fill_road_table(p, v_grid, road):
+    """The road load at each speed of ``v_grid`` on a flat road, N (3.37)."""
+    for i in range(v_grid.shape[0]):
+        road[i] = road_load.total(p, v_grid[i], 0.0)
 
 
 def set_grade_force(d, grade_force_n):

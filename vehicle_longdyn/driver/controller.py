@@ -349,7 +349,7 @@ class Driver:
         # every row handed out is written (out[:rows]): no zeroing pass over ~23 MB for UDDS
         out = np.empty((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
         ctl = stepper.control_memory(coarse)
-        refs = C.ref_rows(self._d, tt, vt, n_ctrl)
+        refs = C.ref_rows(self._d, tt, vt, n)      # (the last row: the target at the end)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
                             C.THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
@@ -360,7 +360,7 @@ class Driver:
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(n, grade))
         t0 = tt[0]
-        target = np.interp(times + t0, tt, vt)
+        target = refs[:, C.REF_NOW].copy()        # np.interp(times + t0, tt, vt), to the bit
         report = trace_report(tt - t0, vt, times, speed)
         energy = energy_terms(self._p, s, stored0)
         result = result_from_rows(out[:rows], rate, energy, every) if every else None

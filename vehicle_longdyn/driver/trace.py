@@ -16,11 +16,13 @@ plus one sample period (a single bad sample at 10 Hz counts 0.1 s).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Tuple
 
 import numpy as np
 
+from vehicle_longdyn.driver.compiled import interp_from
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
 from vehicle_longdyn.physics.layout import jit
 
@@ -62,16 +64,35 @@ class TraceReport:
 
 
 def _check(time_s, speed, name):
-    t = np.asarray(time_s, dtype=np.float64)
-    v = np.asarray(speed, dtype=np.float64)
-    if t.ndim != 1 or v.shape != t.shape or t.size == 0:
-        raise ValueError(f'{name}: time and speed must be 1-D arrays of one length >= 1, got '
-                         f'{t.shape} and {v.shape}')
+    t, v = _arrays(time_s, speed, name)
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
         raise ValueError(f'{name}: time and speed must be finite')
     if np.any(np.diff(t) <= 0.0):
         raise ValueError(f'{name}: time must increase strictly')
     return t, v
+
+
+def _arrays(time_s, speed, name):
+    """``time_s`` and ``speed`` as float64 arrays of one length >= 1 (:func:`_check`'s first
+    check; the others are made by the caller)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    v = np.asarray(speed, dtype=np.float64)
+    if t.ndim != 1 or v.shape != t.shape or t.size == 0:
+        raise ValueError(f'{name}: time and speed must be 1-D arrays of one length >= 1, got '
+                         f'{t.shape} and {v.shape}')
+    return np.ascontiguousarray(t), np.ascontiguousarray(v)
+
+
+@jit
+def _valid(t, v):
+    """True if ``t`` and ``v`` are finite and ``t`` increases strictly (:func:`_check`'s
+    conditions, in one pass)."""
+    for i in range(t.shape[0]):
+        if not (math.isfinite(t[i]) and math.isfinite(v[i])):
+            return False
+        if i > 0 and not t[i] > t[i - 1]:
+            return False
+    return True
 
 
 @jit
@@ -148,10 +169,9 @@ def trace_violations(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
                      speed_tol_m_per_s: float = WLTP_SPEED_TOL_M_PER_S,
                      time_tol_s: float = WLTP_TIME_TOL_S) -> Tuple[TraceViolation, ...]:
     """Runs of actual samples outside the WLTP tolerance band (module docstring)."""
-    t, v = _check(time_s, speed_m_per_s, 'actual')
-    tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
-    _check_tolerances(speed_tol_m_per_s, time_tol_s)
-    return _violations(tt, vt, t, v, np.interp(t, tt, vt), speed_tol_m_per_s, time_tol_s)
+    tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+                            speed_tol_m_per_s, time_tol_s, actual_first=True)
+    return _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s)[4]
 
 
 def _check_tolerances(speed_tol_m_per_s, time_tol_s):
@@ -161,15 +181,79 @@ def _check_tolerances(speed_tol_m_per_s, time_tol_s):
         raise ValueError(f'time_tol_s = {time_tol_s!r} is invalid: allowed >= 0 s')
 
 
-def _violations(tt, vt, t, v, target, speed_tol_m_per_s, time_tol_s):
-    """:func:`trace_violations` of checked arrays; ``target`` is the target at ``t``."""
-    lo, hi = _envelope(tt, vt, t, time_tol_s)
-    lo -= speed_tol_m_per_s
-    hi += speed_tol_m_per_s
-    excess = np.where(v > hi, v - hi, np.where(v < lo, v - lo, 0.0))
+def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
+             time_tol_s, actual_first=False):
+    """The four arrays, checked (:func:`_check`, :func:`_check_tolerances`; the actual
+    trace's checks first if ``actual_first``): the finite values and increasing times of
+    both traces in one compiled pass each, the error naming the first bad one found as the
+    numpy checks find it."""
+    order = ((time_s, speed_m_per_s, 'actual'), (target_time_s, target_speed_m_per_s, 'target'))
+    if not actual_first:
+        order = order[::-1]
+    arrays = {}
+    for time_k, speed_k, name in order:
+        t, v = _arrays(time_k, speed_k, name)
+        if not _valid(t, v):
+            _check(t, v, name)      # raises the one-line error
+        arrays[name] = (t, v)
+    _check_tolerances(speed_tol_m_per_s, time_tol_s)
+    return arrays['target'] + arrays['actual']
+
+
+@jit
+def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, lo, hi, queue_lo,
+          queue_hi):
+    """:func:`trace_report`'s numbers of checked arrays in compiled passes (the same to the
+    bit as the numpy expressions it replaces): per actual sample the target (``np.interp``),
+    the error ``v - target``, the envelope (:func:`_envelope`'s ends of each window,
+    :func:`_widen_by_knots`) widened by ``speed_tol`` into ``lo`` / ``hi``, and the signed
+    excess beyond it (0 inside). Returns the first sample of the largest ``|error|`` and the
+    count of samples outside the band."""
+    j = ja = jb = 0
+    for i in range(t.shape[0]):
+        x, j = interp_from(t[i], j, tt, vt, slopes)
+        target[i] = x
+        err[i] = v[i] - x
+        va, ja = interp_from(t[i] - time_tol, ja, tt, vt, slopes)
+        vb, jb = interp_from(t[i] + time_tol, jb, tt, vt, slopes)
+        lo[i] = min(va, vb)
+        hi[i] = max(va, vb)
+    _widen_by_knots(tt, vt, t, time_tol, lo, hi, queue_lo, queue_hi)
+    worst = -1.0
+    k = 0
+    n_bad = 0
+    for i in range(t.shape[0]):
+        a = abs(err[i])
+        if a > worst:
+            worst = a
+            k = i
+        up = hi[i] + speed_tol
+        down = lo[i] - speed_tol
+        if v[i] > up:
+            excess[i] = v[i] - up
+        elif v[i] < down:
+            excess[i] = v[i] - down
+        else:
+            excess[i] = 0.0
+        if excess[i] != 0.0:
+            n_bad += 1
+    return k, n_bad
+
+
+def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s):
+    """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`)."""
+    m = t.shape[0]
+    target, err, excess, lo, hi = np.empty((5, m))
+    queues = np.empty((2, tt.size), dtype=np.int64)
+    slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
+    k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),
+                     target, err, excess, lo, hi, queues[0], queues[1])
+    return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else ()
+
+
+def _violations(t, v, target, excess):
+    """The runs of samples with a non-zero ``excess`` beyond the band, as violations."""
     bad = excess != 0.0
-    if not bad.any():
-        return ()
     period = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     out = []
     edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.astype(np.int8), [0]))))
@@ -187,13 +271,10 @@ def trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, *,
                  speed_tol_m_per_s: float = WLTP_SPEED_TOL_M_PER_S,
                  time_tol_s: float = WLTP_TIME_TOL_S) -> TraceReport:
     """RMS and maximum of ``actual - target(t)`` and the trace violations."""
-    tt, vt = _check(target_time_s, target_speed_m_per_s, 'target')
-    t, v = _check(time_s, speed_m_per_s, 'actual')
-    _check_tolerances(speed_tol_m_per_s, time_tol_s)
-    target = np.interp(t, tt, vt)
-    err = v - target
-    k = int(np.argmax(np.abs(err)))
+    tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+                            speed_tol_m_per_s, time_tol_s)
+    target, err, k, _, violations = _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s)
     return TraceReport(
         rms_error_m_per_s=float(np.sqrt(np.mean(err * err))),
         max_error_m_per_s=float(abs(err[k])), max_error_time_s=float(t[k]),
-        violations=_violations(tt, vt, t, v, target, speed_tol_m_per_s, time_tol_s))
+        violations=violations)

@@ -121,11 +121,14 @@ class PedalCycle:
             if len(arr) != n:
                 raise InputError(f'pedal cycle column {name!r} has {len(arr)} samples, '
                                  f'time has {n}')
-        # each check is one reduction over a column; the offending sample is looked up only
+        # each check is one reduction over a column, a column's minimum and maximum taken
+        # once for its finite and its range check; the offending sample is looked up only
         # when it fails (a driven cycle's five columns are checked on every drive_cycle)
+        extremes = {}
         for name in ('time_s', 'throttle', 'brake', 'road_grade'):
             arr = arrays[name]
-            if not (np.isfinite(arr.min()) and np.isfinite(arr.max())):   # a NaN or an inf
+            extremes[name] = low, high = arr.min(), arr.max()
+            if not (np.isfinite(low) and np.isfinite(high)):   # a NaN or an inf
                 bad = np.flatnonzero(~np.isfinite(arr))
                 raise InputError(f'{name} is not finite at sample {bad[0]}', int(bad[0]))
         t = arrays['time_s']
@@ -138,7 +141,8 @@ class PedalCycle:
         for name, lo, hi in (('throttle', 0.0, 1.0), ('brake', 0.0, 1.0),
                              ('road_grade', -MAX_ABS_GRADE, MAX_ABS_GRADE)):
             arr = arrays[name]
-            if arr.min() < lo or arr.max() > hi:
+            low, high = extremes[name]
+            if low < lo or high > hi:
                 bad = np.flatnonzero((arr < lo) | (arr > hi))
                 raise InputError(f'{name} = {arr[bad[0]]:g} at sample {bad[0]} is out of range: '
                                  f'allowed {lo:g}..{hi:g}', int(bad[0]))
