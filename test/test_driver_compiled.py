@@ -192,3 +192,36 @@ def test_road_table_is_the_road_load_at_each_speed():
     v = drv.v_grid
     assert config.environment.wind_speed_m_per_s == 0.0
     assert np.allclose(drv.road_table[1:], f0 + f1 * v[1:] + f2 * v[1:] ** 2, rtol=1e-12)
+
+
+def test_speed_cycle_check_is_the_numpy_condition():
+    """The drive's one-pass check of a speed cycle against the numpy expression it replaced,
+    on cycles with NaN, inf, negative and repeated values in either column."""
+    rng = np.random.default_rng(7)
+    specials = [np.nan, np.inf, -np.inf, -0.0, -1e-300, 0.0]
+    verdicts = set()
+    for trial in range(400):
+        n = int(rng.integers(2, 8))
+        tt = np.cumsum(rng.uniform(0.0, 2.0, n)) * (1 if trial % 5 else -1)
+        vt = rng.uniform(-0.2, 30.0, n)
+        for arr in (tt, vt):
+            if rng.random() < 0.5:
+                arr[rng.integers(n)] = specials[rng.integers(len(specials))]
+        if trial % 7 == 0:
+            tt[1] = tt[0]
+        with np.errstate(invalid='ignore'):
+            want = not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt))
+                        or np.any(vt < 0))
+        assert C.speed_cycle_ok(tt, vt) == want, (tt, vt)
+        verdicts.add(want)
+    assert verdicts == {True, False}
+
+
+@pytest.mark.parametrize('tt, vt', [
+    ([0.0, 1.0, 2.0], [0.0, np.nan, 1.0]), ([0.0, 1.0, 2.0], [0.0, -0.5, 1.0]),
+    ([0.0, 1.0, 2.0], [0.0, np.inf, 1.0]), ([0.0, 1.0, 1.0], [0.0, 1.0, 1.0]),
+    ([0.0, 2.0, 1.0], [0.0, 1.0, 1.0])])
+def test_a_bad_speed_cycle_is_refused_in_one_line(tt, vt):
+    with pytest.raises(ValueError, match='^speed cycle must have increasing time and finite '
+                                         'speeds >= 0$'):
+        Driver(vl.load_config('ev')).drive(np.array(tt), np.array(vt))

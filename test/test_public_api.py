@@ -143,6 +143,22 @@ def test_drive_cycle_follows_a_trace_and_its_pedals_reproduce_the_run():
     np.testing.assert_allclose(control, run.drive.speed_m_per_s, atol=1e-9)
 
 
+def test_drive_cycle_rates_are_checked_on_every_call():
+    """The driver's tuning of each pair of rates is built once per process: an invalid rate
+    is refused on every call (its error is not kept); 5, 5.0 and a numpy 5 drive alike."""
+    t = np.arange(0.0, 4.0)
+    v = np.array([0.0, 1.0, 2.0, 2.0])
+    for _ in range(2):
+        with pytest.raises(ValueError, match=r'^driver\.control_rate_hz = -5 is invalid'):
+            vl.drive_cycle('ev', (t, v), control_rate_hz=-5)
+    five = vl.drive_cycle('ev', (t, v), control_rate_hz=5)
+    five_f = vl.drive_cycle('ev', (t, v), control_rate_hz=5.0)
+    assert np.array_equal(five.pedals.time_s, np.arange(16) * 0.2)
+    assert np.array_equal(five.pedals.throttle, five_f.pedals.throttle)
+    fixed = vl.drive_cycle('ev', (t, v), physics_rate_hz=500.0, control_rate_hz=np.float64(5))
+    assert sum(fixed.drive.kernel_steps.values()) == fixed.drive.kernel_steps['fine'] == 1500
+
+
 def test_performance_of_the_constant_power_car_is_the_textbook_top_speed():
     report = vl.performance('textbook_cpp')
     # top speed: the real root of c v^3 + F0 v - P = 0 (3.80), with F0 = fR m g

@@ -16,6 +16,7 @@ is made inside the function that needs it, so ``import vehicle_longdyn`` stays c
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import os
 from typing import Any, Mapping, Optional, Sequence, TYPE_CHECKING, Union
 
@@ -169,6 +170,32 @@ def _speed_cycle(cycle):
     return np.asarray(time_s, dtype=float), np.asarray(speed, dtype=float)
 
 
+def _driver_params(control_rate_hz, physics_rate_hz) -> 'DriverParams':
+    """The driver's tuning of :func:`drive_cycle` for its two rates (no physics rate: refined
+    steps). A frozen dataclass, built and checked once per pair of rates and process (an
+    invalid rate raises, its error is not kept; rates that cannot be a key are not kept)."""
+    try:
+        return _cached_driver_params(control_rate_hz, physics_rate_hz)
+    except TypeError:                   # unhashable (a 0-d array): built, checked, not kept
+        return _cached_driver_params.__wrapped__(control_rate_hz, physics_rate_hz)
+
+
+@functools.lru_cache(maxsize=64, typed=True)
+def _cached_driver_params(control_rate_hz, physics_rate_hz) -> 'DriverParams':
+    from vehicle_longdyn.driver import DriverParams
+    if physics_rate_hz is None:
+        return DriverParams(control_rate_hz=control_rate_hz, physics_rate_hz=REFERENCE_HZ,
+                            max_step_s=DEFAULT_MAX_STEP_S)
+    return DriverParams(control_rate_hz=control_rate_hz, physics_rate_hz=physics_rate_hz)
+
+
+@functools.lru_cache(maxsize=1)
+def _default_output_rate_hz() -> float:
+    """The sim node's default output rate (``SimSettings().rate_hz``), read once."""
+    from vehicle_longdyn.io.node_settings import SimSettings
+    return SimSettings().rate_hz
+
+
 def drive_cycle(config, cycle, *, physics_rate_hz: Optional[float] = None,
                 control_rate_hz: float = 10.0, road_grade: float = 0.0,
                 params: Optional['DriverParams'] = None,
@@ -191,18 +218,12 @@ def drive_cycle(config, cycle, *, physics_rate_hz: Optional[float] = None,
         win over the two arguments above.
     output_rate_hz : sample rate of ``.result`` (default: the config's ``rate_hz``).
     """
-    from vehicle_longdyn.driver import drive_cycle as drive, DriverParams
+    from vehicle_longdyn.driver import drive_cycle as drive
     config = _config(config)
     time_s, speed = _speed_cycle(cycle)
     if params is None:
-        if physics_rate_hz is None:
-            params = DriverParams(control_rate_hz=control_rate_hz, physics_rate_hz=REFERENCE_HZ,
-                                  max_step_s=DEFAULT_MAX_STEP_S)
-        else:
-            params = DriverParams(control_rate_hz=control_rate_hz,
-                                  physics_rate_hz=physics_rate_hz)
-    from vehicle_longdyn.io.node_settings import SimSettings
-    rate = SimSettings().rate_hz if output_rate_hz is None else output_rate_hz
+        params = _driver_params(control_rate_hz, physics_rate_hz)
+    rate = _default_output_rate_hz() if output_rate_hz is None else output_rate_hz
     # the driver loop writes the simulator's output rows as it drives (the same run)
     record = drive(config, time_s, speed, params=params, road_grade=road_grade,
                    output_rate_hz=rate)

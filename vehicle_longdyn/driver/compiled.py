@@ -416,6 +416,18 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     return n_rows
 
 
+@jit
+def speed_cycle_ok(tt, vt):
+    """``not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt)) or np.any(vt < 0))``:
+    the speed cycle's times increase and its speeds are finite and >= 0, in one pass."""
+    for i in range(tt.shape[0]):
+        if not (math.isfinite(vt[i]) and vt[i] >= 0.0):
+            return False
+        if i > 0 and tt[i] - tt[i - 1] <= 0.0:
+            return False
+    return True
+
+
 def ref_rows(d, tt, vt, n_rows):
     """The target samples of every control period (:func:`control`'s ``refs``, one row per
     period, ``n_rows`` rows, pedal time 0 = the cycle's first sample): ``np.interp`` of the

@@ -315,7 +315,7 @@ class Driver:
         vt = np.ascontiguousarray(cycle_speed_m_per_s, dtype=np.float64)
         if tt.ndim != 1 or tt.shape != vt.shape or tt.size < 2:
             raise ValueError('speed cycle must have at least 2 samples of time and speed')
-        if np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt)) or np.any(vt < 0):
+        if not C.speed_cycle_ok(tt, vt):
             raise ValueError('speed cycle must have increasing time and finite speeds >= 0')
         if isinstance(road_grade, bool) or not isinstance(road_grade, (int, float)) \
                 or not math.isfinite(road_grade) or abs(road_grade) > MAX_ABS_GRADE:
