@@ -2,9 +2,11 @@
 
 ``result_from_rows`` takes the times of rows that fall on the output grid (every
 ``out_every`` physics steps from step 0, what the kernel's, the stepper's and the driver's
-loops write) from the grid instead of from a strided pass over the rows' time column; the
+loops write) from the grid instead of from a pass over the rows' time channel; the
 times must be exactly those of the rows, ``rint(t * rate) / rate``, the hand figure of each
-row's step count over the rate, for fixed and refined steps alike.
+row's step count over the rate, for fixed and refined steps alike. The block is
+channel-major (``out[channel, row]``): every field but the time and the gear is a contiguous
+view of it.
 """
 
 import numpy as np
@@ -13,7 +15,8 @@ import pytest
 import vehicle_longdyn as vl
 from vehicle_longdyn.io.cycles import load_speed_cycle
 from vehicle_longdyn.physics import kernel as K
-from vehicle_longdyn.physics.model import result_from_rows
+from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics.model import constant_inputs, initial_state, pack, result_from_rows
 
 RATE_HZ = 1000.0
 
@@ -25,11 +28,11 @@ def _udds_start(seconds=120.0):
 
 
 def _rows(n, every, noise=0.0):
-    """Rows on the grid (step k * every) whose time column carries ``n * dt`` noise."""
-    out = np.zeros((n, K.N_OUT))
+    """Rows on the grid (step k * every) whose time channel carries ``n * dt`` noise."""
+    out = np.zeros((K.N_OUT, n))
     dt = 1.0 / RATE_HZ
-    out[:, 0] = (np.arange(n) * every) * dt * (1.0 + noise)
-    out[:, 6] = 2.0
+    out[0] = (np.arange(n) * every) * dt * (1.0 + noise)
+    out[6] = 2.0
     return out
 
 
@@ -52,12 +55,55 @@ def test_rows_off_the_grid_keep_their_own_times():
     out = _rows(300, 10)
     # a block that does not start at step 0, one whose last row is off the grid: the rows'
     # own times
-    for block in (out[5:], np.concatenate([out[:-1], out[-1:] + 0.0005])):
+    for block in (out[:, 5:], np.concatenate([out[:, :-1], out[:, -1:] + 0.0005], axis=1)):
         got = result_from_rows(block, RATE_HZ, {}, 10).time_s
-        np.testing.assert_array_equal(got, np.rint(block[:, 0] * RATE_HZ) / RATE_HZ)
-    gap = np.delete(out, 100, axis=0)     # a row missing inside: the last row is off the grid
+        np.testing.assert_array_equal(got, np.rint(block[0] * RATE_HZ) / RATE_HZ)
+    gap = np.delete(out, 100, axis=1)     # a row missing inside: the last row is off the grid
     np.testing.assert_array_equal(result_from_rows(gap, RATE_HZ, {}, 10).time_s,
-                                  np.rint(gap[:, 0] * RATE_HZ) / RATE_HZ)
+                                  np.rint(gap[0] * RATE_HZ) / RATE_HZ)
+
+
+def test_every_field_is_a_contiguous_view_of_its_channel():
+    out = _rows(300, 10)
+    out[1:] += np.arange(1, K.N_OUT)[:, None]     # channel c holds c (time and gear aside)
+    res = result_from_rows(out[:, :250], RATE_HZ, {}, 10)
+    for name, channel in (('speed_m_per_s', 1), ('slip', 4), ('distance_m', 7),
+                          ('battery_soc', 14), ('rear_normal_load_n', 20)):
+        field = getattr(res, name)
+        assert field.flags.c_contiguous and field.dtype == np.float64 and field.size == 250
+        assert np.shares_memory(field, out) and np.all(field == channel), name
+    assert res.gear.dtype == np.int64 and res.gear.flags.c_contiguous and np.all(res.gear == 8)
+
+
+@pytest.mark.parametrize('shape', [(300, K.N_OUT), (K.N_OUT - 1, 300), (K.N_OUT,)])
+def test_a_block_of_another_shape_is_one_line(shape):
+    with pytest.raises(ValueError, match=r'output block of shape .* is invalid: allowed '
+                       rf'\({K.N_OUT}, rows\), channel-major'):
+        result_from_rows(np.zeros(shape), RATE_HZ, {}, 10)
+
+
+@pytest.mark.parametrize('coarse', [1, 100])
+def test_a_block_shorter_than_the_run_takes_its_first_rows(coarse):
+    """The writers stop at the block's end (every row inside a macro step included): a block
+    of 157 samples gets the first 157 of the same run's full block, to the bit."""
+    config = vl.load_config('sedan')
+    cycle = constant_inputs(6.0, throttle=0.4, gear=1)
+    blocks = []
+    for size in (601, 157):
+        p, tab = pack(config)
+        s = initial_state(p, tab)
+        out = np.full((K.N_OUT, size), np.nan)
+        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)),
+                           stepper.control_memory(coarse), cycle.time_s, cycle.throttle,
+                           cycle.brake, cycle.gear, cycle.road_grade, 1.0 / RATE_HZ, 6000, 10,
+                           coarse, out)
+        assert rows == size
+        blocks.append(out)
+    full, short = blocks
+    assert not np.isnan(full).any()
+    np.testing.assert_array_equal(short, full[:, :157])
+    # 100 Hz samples: sample k is step 10 k
+    np.testing.assert_array_equal(np.rint(full[0] * RATE_HZ), np.arange(601) * 10.0)
 
 
 @pytest.mark.parametrize('physics_rate_hz', [None, 1000.0, 100.0])

@@ -225,12 +225,12 @@ def test_an_event_is_located_by_bisection(sedan):
     cycle = constant_inputs(40.0, throttle=0.35, gear=1)
     p, tab = pack(cfg)
     s = initial_state(p, tab)
-    out = np.zeros((4001, K.N_OUT))
+    out = np.zeros((K.N_OUT, 4001))           # channel-major (kernel.record)
     ctl = stepper.control_memory(100)
-    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((2, K.N_OUT)), ctl, cycle.time_s,
+    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
                        cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
                        40000, 10, 100, out)
-    gear = out[:rows, 6]
+    gear = out[6, :rows]
     events = np.count_nonzero(np.diff(gear) != 0)
     assert events >= 8 and gear.max() >= 5                   # 4 upshifts, out and in
     counts = stepper.step_counts(ctl)

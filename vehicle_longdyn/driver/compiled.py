@@ -416,12 +416,13 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     """Drive the speed cycle for ``n_ctrl`` control periods of ``per`` physics
     steps of ``dt`` from the control memory ``cs``; pedals into thr/brk/gears,
     control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
-    into ``out``; ``coarse`` > 1 lets the physics take error-controlled steps of up to
-    ``coarse`` steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
+    into the channel-major ``out`` (``(N_OUT, rows)``, :func:`~vehicle_longdyn.physics.kernel.
+    record`); ``coarse`` > 1 lets the physics take error-controlled steps of up to ``coarse``
+    steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
     of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`)."""
     row = np.zeros(thr_grid.shape[0])
     work = np.empty_like(s)
-    ends = np.empty((2, out.shape[1]))
+    ends = np.empty((out.shape[0], 2))
     K.record(p, s, dt, out, 0)
     n_rows = 1
     for k in range(n_ctrl + 1):

@@ -346,8 +346,9 @@ class Driver:
         thr, brk = np.zeros(n), np.zeros(n)
         gears, g_eng = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         speed, w_eng = np.zeros(n), np.zeros(n)
-        # every row handed out is written (out[:rows]): no zeroing pass over ~23 MB for UDDS
-        out = np.empty((n_ctrl * per // every + 1 if every else 1, K.N_OUT))
+        # channel-major (kernel.record), every row handed out is written (out[:, :rows]): no
+        # zeroing pass over ~23 MB for UDDS
+        out = np.empty((K.N_OUT, n_ctrl * per // every + 1 if every else 1))
         ctl = stepper.control_memory(coarse)
         refs = C.ref_rows(self._d, tt, vt, n)      # (the last row: the target at the end)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
@@ -363,7 +364,7 @@ class Driver:
         target = refs[:, C.REF_NOW].copy()        # np.interp(times + t0, tt, vt), to the bit
         report = trace_report(tt - t0, vt, times, speed)
         energy = energy_terms(self._p, s, stored0)
-        result = result_from_rows(out[:rows], rate, energy, every) if every else None
+        result = result_from_rows(out[:, :rows], rate, energy, every) if every else None
         return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,
                            target_speed_m_per_s=target,
                            engine_speed_rad_per_s=w_eng, gear=g_eng, report=report, energy=energy,

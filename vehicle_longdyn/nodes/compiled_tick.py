@@ -46,7 +46,7 @@ class OutputFrame:
         self.values = np.zeros(len(FLOAT_VALUES))
         self.ivalues = np.zeros(len(INT_VALUES), dtype=np.int64)
         self.inputs = np.zeros(STEPS + 1)
-        self.row = np.zeros((1, K.N_OUT))
+        self.row = np.zeros((K.N_OUT, 1))
         self._fbytes = self.values.view(np.uint8)
         self._ibytes = self.ivalues.view(np.uint8)
         view = memoryview(self.buffer).cast('B')

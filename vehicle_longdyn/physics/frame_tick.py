@@ -44,22 +44,22 @@ def tick(p, tab, s, inputs, dt, row, values, ivalues, fbytes, ibytes, buffer, ta
     grade = inputs[GRADE]
     K.advance(p, tab, s, throttle, brake, gear, grade, dt, int(inputs[STEPS]))
     K.record(p, s, dt, row, 0)
-    values[0] = row[0, 1]
-    values[1] = row[0, 2]
-    values[2] = row[0, 3]
-    values[3] = row[0, 4]
-    values[4] = row[0, 5]
-    values[5] = row[0, 7]
-    values[6] = row[0, 8]
+    values[0] = row[1, 0]
+    values[1] = row[2, 0]
+    values[2] = row[3, 0]
+    values[3] = row[4, 0]
+    values[4] = row[5, 0]
+    values[5] = row[7, 0]
+    values[6] = row[8, 0]
     values[7] = s[ST.WF]
     values[8] = s[ST.WR]
     values[9] = s[ST.ANG_F]
     values[10] = s[ST.ANG_R]
     values[11] = s[ST.ANG_E]
-    values[12] = row[0, 11]
-    values[13] = row[0, 13]
-    values[14] = row[0, 14]
-    ivalues[2] = int(row[0, 6])
+    values[12] = row[11, 0]
+    values[13] = row[13, 0]
+    values[14] = row[14, 0]
+    ivalues[2] = int(row[6, 0])
     for i in range(N_CHECKED):
         v = values[i]
         if v != v or v - v != 0.0:          # NaN, or +-inf

@@ -264,46 +264,49 @@ N_OUT = 21  # time, speed, wheel_speed, tractive_force, slip, engine_speed, gear
 #            acceleration, front_wheel_speed, rear_wheel_speed, fuel_rate_g_per_s, fuel_g,
 #            battery_power_w, battery_soc, front/rear slip, front/rear tyre force,
 #            front/rear normal load
+# The output block is channel-major, ``out[channel, row]`` (shape ``(N_OUT, rows)``): each
+# channel's samples are contiguous, so every result field is a view of one row of the block.
 
 
 @jit
 def record(p, s, dt, out, k):
-    """Write output row ``k`` from the state."""
+    """Write output sample ``k`` (column ``k`` of the channel-major block) from the state."""
     d = p[VH.DRIVEN]
-    out[k, 0] = s[ST.NSTEP] * dt
-    out[k, 1] = s[ST.V]
+    out[0, k] = s[ST.NSTEP] * dt
+    out[1, k] = s[ST.V]
     if d > 0.5 and d < 1.5:
-        out[k, 2] = s[ST.WR]
-        out[k, 4] = s[ST.SLIPR]
+        out[2, k] = s[ST.WR]
+        out[4, k] = s[ST.SLIPR]
     else:
-        out[k, 2] = s[ST.WF]
-        out[k, 4] = s[ST.SLIPF]
+        out[2, k] = s[ST.WF]
+        out[4, k] = s[ST.SLIPF]
         if d > 1.5 and abs(s[ST.SLIPR]) > abs(s[ST.SLIPF]):
-            out[k, 4] = s[ST.SLIPR]
-    out[k, 3] = s[ST.FXF] + s[ST.FXR]
-    out[k, 5] = s[ST.WE]
-    out[k, 6] = s[ST.GEAR] if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0.0
-    out[k, 7] = s[ST.X]
-    out[k, 8] = s[ST.ACCEL]
-    out[k, 9] = s[ST.WF]
-    out[k, 10] = s[ST.WR]
-    out[k, 11] = s[FU.RATE_G_PER_S]
-    out[k, 12] = s[FU.MASS_G]
-    out[k, 13] = s[BT.POWER_W]
-    out[k, 14] = s[BT.SOC]
-    out[k, 15] = s[ST.SLIPF]
-    out[k, 16] = s[ST.SLIPR]
-    out[k, 17] = s[ST.FXF]
-    out[k, 18] = s[ST.FXR]
-    out[k, 19] = s[ST.FZF]
-    out[k, 20] = s[ST.FZR]
+            out[4, k] = s[ST.SLIPR]
+    out[3, k] = s[ST.FXF] + s[ST.FXR]
+    out[5, k] = s[ST.WE]
+    out[6, k] = s[ST.GEAR] if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0.0
+    out[7, k] = s[ST.X]
+    out[8, k] = s[ST.ACCEL]
+    out[9, k] = s[ST.WF]
+    out[10, k] = s[ST.WR]
+    out[11, k] = s[FU.RATE_G_PER_S]
+    out[12, k] = s[FU.MASS_G]
+    out[13, k] = s[BT.POWER_W]
+    out[14, k] = s[BT.SOC]
+    out[15, k] = s[ST.SLIPF]
+    out[16, k] = s[ST.SLIPR]
+    out[17, k] = s[ST.FXF]
+    out[18, k] = s[ST.FXR]
+    out[19, k] = s[ST.FZF]
+    out[20, k] = s[ST.FZR]
 
 
 @jit
 def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_every, out):
-    """Simulate ``n_steps`` with zero-order-hold inputs; a row every ``out_every`` steps.
+    """Simulate ``n_steps`` with zero-order-hold inputs; a sample every ``out_every`` steps
+    into the channel-major ``out`` (:func:`record`).
 
-    Row 0 is the initial state; returns the number of rows written.
+    Sample 0 is the initial state; returns the number of samples written.
     """
     j = 0
     n_in = t_in.shape[0]
@@ -319,7 +322,7 @@ def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_eve
         left -= 1
         if left == 0:
             left = out_every
-            if k < out.shape[0]:
+            if k < out.shape[1]:
                 record(p, s, dt, out, k)
                 k += 1
     return k

@@ -130,7 +130,7 @@ class Simulator:
         self.config = config
         self.dt = 1.0 / physics_rate_hz
         self._p, self._tab = pack(config)
-        self._row = np.zeros((1, K.N_OUT))
+        self._row = np.zeros((K.N_OUT, 1))
         self.reset()
 
     def reset(self) -> None:
@@ -186,7 +186,7 @@ class Simulator:
     def state(self) -> SimState:
         s = self._s
         K.record(self._p, s, self.dt, self._row, 0)
-        row = self._row[0]
+        row = self._row[:, 0]
         return SimState(
             time_s=row[0], speed_m_per_s=row[1], wheel_speed_rad_per_s=row[2],
             front_wheel_speed_rad_per_s=s[ST.WF],
@@ -240,49 +240,54 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     p, tab = pack(config)
     s = initial_state(p, tab)
     stored0 = K.system_energy(p, s)
-    out = np.zeros((n_rows, K.N_OUT))
+    out = np.zeros((K.N_OUT, n_rows))
     coarse = coarse_steps(max_step_s, physics_rate_hz)
     if coarse > 1:
         ctl = stepper.control_memory(coarse)
-        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((2, K.N_OUT)), ctl,
+        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl,
                            cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                            cycle.road_grade, dt, n_steps, every, coarse, out)
     else:
         rows = K.run(p, tab, s, cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                      cycle.road_grade, dt, n_steps, every, out)
-    return result_from_rows(out[:rows], physics_rate_hz, energy_terms(p, s, stored0), every)
+    return result_from_rows(out[:, :rows], physics_rate_hz, energy_terms(p, s, stored0), every)
 
 
 def result_from_rows(out, physics_rate_hz: float, energy: dict,
                      out_every: int = 0) -> SimResult:
-    """A :class:`SimResult` of the kernel's output rows (:func:`kernel.record`).
+    """A :class:`SimResult` of the kernel's channel-major output block ``out[channel, row]``
+    (:func:`kernel.record`, shape ``(N_OUT, rows)``).
 
-    The time of step n is ``n / physics_rate_hz``, correctly rounded (the rows' ``n * dt``
-    carries float noise). ``out_every`` > 0 says the rows are every ``out_every`` steps from
-    step 0 (the kernel's and the stepper's loops: outputs fall exactly on the output grid);
-    the times are then the grid's, the same numbers without a pass over the rows' time column
-    (a strided read of the whole block); a block whose first or last row is not on that grid
-    gets its times from the rows.
+    Each field but the time and the gear is a view of the block's channel (contiguous when
+    the block's rows are), the gear its one conversion to int64. The time of step n is
+    ``n / physics_rate_hz``, correctly rounded (the rows' ``n * dt`` carries float noise).
+    ``out_every`` > 0 says the rows are every ``out_every`` steps from step 0 (the kernel's
+    and the stepper's loops: outputs fall exactly on the output grid); the times are then the
+    grid's, the same numbers without a pass over the rows' time channel; a block whose first
+    or last row is not on that grid gets its times from the rows.
     """
-    n = out.shape[0]
+    if out.ndim != 2 or out.shape[0] != K.N_OUT:
+        raise ValueError(f'output block of shape {out.shape} is invalid: allowed '
+                         f'({K.N_OUT}, rows), channel-major')
+    n = out.shape[1]
     time_s = None
     if out_every > 0 and n > 0 and np.rint(out[0, 0] * physics_rate_hz) == 0.0 \
-            and np.rint(out[n - 1, 0] * physics_rate_hz) == (n - 1) * out_every:
+            and np.rint(out[0, n - 1] * physics_rate_hz) == (n - 1) * out_every:
         time_s = np.arange(n, dtype=np.float64)
         time_s *= out_every
         time_s /= physics_rate_hz
     if time_s is None:
-        time_s = np.rint(out[:, 0] * physics_rate_hz) / physics_rate_hz
-    return SimResult(time_s=time_s, speed_m_per_s=out[:, 1], wheel_speed_rad_per_s=out[:, 2],
-                     tractive_force_n=out[:, 3], slip=out[:, 4], engine_speed_rad_per_s=out[:, 5],
-                     gear=out[:, 6].astype(np.int64), distance_m=out[:, 7],
-                     acceleration_m_per_s2=out[:, 8], front_wheel_speed_rad_per_s=out[:, 9],
-                     rear_wheel_speed_rad_per_s=out[:, 10], energy=energy,
-                     fuel_rate_g_per_s=out[:, 11], fuel_g=out[:, 12],
-                     battery_power_w=out[:, 13], battery_soc=out[:, 14],
-                     front_slip=out[:, 15], rear_slip=out[:, 16],
-                     front_tyre_force_n=out[:, 17], rear_tyre_force_n=out[:, 18],
-                     front_normal_load_n=out[:, 19], rear_normal_load_n=out[:, 20])
+        time_s = np.rint(out[0] * physics_rate_hz) / physics_rate_hz
+    return SimResult(time_s=time_s, speed_m_per_s=out[1], wheel_speed_rad_per_s=out[2],
+                     tractive_force_n=out[3], slip=out[4], engine_speed_rad_per_s=out[5],
+                     gear=out[6].astype(np.int64), distance_m=out[7],
+                     acceleration_m_per_s2=out[8], front_wheel_speed_rad_per_s=out[9],
+                     rear_wheel_speed_rad_per_s=out[10], energy=energy,
+                     fuel_rate_g_per_s=out[11], fuel_g=out[12],
+                     battery_power_w=out[13], battery_soc=out[14],
+                     front_slip=out[15], rear_slip=out[16],
+                     front_tyre_force_n=out[17], rear_tyre_force_n=out[18],
+                     front_normal_load_n=out[19], rear_normal_load_n=out[20])
 
 
 def constant_inputs(duration_s: float, *, throttle=0.0, brake=0.0, gear=0,

@@ -187,7 +187,7 @@ def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, o
     """``n_steps`` fixed steps under held inputs; returns the number of rows written so far."""
     for _ in range(n_steps):
         K.step(p, tab, s, throttle, brake, gear_cmd, grade, dt)
-        if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[0]:
+        if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[1]:
             K.record(p, s, dt, out, n_rows)
             n_rows += 1
     return n_rows
@@ -195,26 +195,39 @@ def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, o
 
 @jit
 def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
-    """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``):
-    its dense output inside (:data:`HELD_CHANNELS` at the end's values, the others linear),
-    the state at its end; ``ends`` is scratch of two rows."""
-    j = (done // out_every + 1) * out_every
-    if j < done + m:
-        K.record(p, c, dt, ends, 0)
-        K.record(p, s, dt, ends, 1)
-    while j <= done + m and n_rows < out.shape[0]:
-        if j == done + m:
-            K.record(p, s, dt, out, n_rows)
-        else:
-            f = (j - done) / m
+    """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``)
+    into the channel-major ``out``: its dense output inside (:data:`HELD_CHANNELS` at the
+    end's values, the others linear), the state at its end; ``ends`` is scratch of two
+    samples (``(N_OUT, 2)``). Channel by channel: each writes a contiguous run."""
+    end = done + m
+    j = (done // out_every + 1) * out_every       # the first grid step after ``done``
+    if j < end:
+        inside = min((end - 1 - j) // out_every + 1, out.shape[1] - n_rows)
+        if inside > 0:
+            K.record(p, c, dt, ends, 0)
+            K.record(p, s, dt, ends, 1)
+            stop = n_rows + inside
             for col in LINEAR_CHANNELS:
-                out[n_rows, col] = ends[0, col] + f * (ends[1, col] - ends[0, col])
+                a = ends[col, 0]
+                b = ends[col, 1]
+                jj = j
+                for r in range(n_rows, stop):
+                    out[col, r] = a + ((jj - done) / m) * (b - a)
+                    jj += out_every
             for col in HELD_CHANNELS:
-                out[n_rows, col] = ends[1, col]
-            out[n_rows, 0] = float(j) * dt
-            out[n_rows, 6] = ends[0, 6]
+                b = ends[col, 1]
+                for r in range(n_rows, stop):
+                    out[col, r] = b
+            g = ends[6, 0]
+            jj = j
+            for r in range(n_rows, stop):
+                out[0, r] = float(jj) * dt
+                out[6, r] = g
+                jj += out_every
+            n_rows = stop
+    if end % out_every == 0 and n_rows < out.shape[1]:
+        K.record(p, s, dt, out, n_rows)
         n_rows += 1
-        j += out_every
     return n_rows
 
 
@@ -222,7 +235,7 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
 def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, grade, dt,
                       n_steps, out_every, coarse, out, n_rows):
     """Advance ``n_steps`` fine steps of ``dt`` under held inputs (module docstring);
-    ``work`` is scratch space of the state's size, ``ends`` of two output rows, ``ctl`` the
+    ``work`` is scratch space of the state's size, ``ends`` of two output samples, ``ctl`` the
     step control memory (:func:`control_memory`). Returns the number of rows written."""
     if coarse <= 1 or p[AC.ACTIVE] > 0.5:
         # actuator dynamics count their dead time in fine steps: fixed steps then
@@ -291,8 +304,9 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
 def run(p, tab, s, work, ends, ctl, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps,
         out_every, coarse, out):
     """:func:`~vehicle_longdyn.physics.kernel.run` (zero-order-hold inputs, a row every
-    ``out_every`` steps, row 0 the initial state) with :func:`advance_recording` over each
-    stretch of held inputs: the same rows as the kernel's loop with ``coarse <= 1``.
+    ``out_every`` steps into the channel-major ``out``, row 0 the initial state) with
+    :func:`advance_recording` over each stretch of held inputs: the same rows as the kernel's
+    loop with ``coarse <= 1``.
     Returns the number of rows written."""
     n_in = t_in.shape[0]
     K.record(p, s, dt, out, 0)
