@@ -144,8 +144,19 @@ def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     The motion first (:func:`_step_motion`), then the source side of the energy: the work the
     engine or motor did over the step at its mean speed is booked by the fuel model
     (:mod:`~vehicle_longdyn.physics.fuel`) or the battery
-    (:mod:`~vehicle_longdyn.physics.battery`), whichever the powertrain has.
+    (:mod:`~vehicle_longdyn.physics.battery`), whichever the powertrain has. A compiled call
+    of :func:`_step_inline`, whose code :func:`run` has inlined instead.
     """
+    _step_inline(p, tab, s, throttle, brake, gear_cmd, grade, dt)
+
+
+@jit_inline
+def _step_inline(p, tab, s, throttle, brake, gear_cmd, grade, dt):
+    """:func:`step`'s body, inlined into :func:`run`'s loop (its only other caller): a call of
+    the step passed its three arrays as 21 machine words and 5 scalars, mostly on the stack,
+    and saved and restored six registers and a 1.8 kB frame per step (issue 13: bench_physics
+    1.06x). The other callers (``advance``, the error-controlled stepper, the driver) call
+    :func:`step`, so the step's code is compiled twice, not once per caller."""
     e_src0 = s[ST.E_SRC]
     we0 = s[ST.WE]
     _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt)
@@ -175,6 +186,16 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     fz_f, fz_r = VH.axle_loads(p, cth, sth, s[ST.ACCEL])
     s[ST.FZF] = fz_f
     s[ST.FZR] = fz_r
+    # the slip tyres' forces at the step's start, first: their libm chain is the step's longest
+    # path (slip_step.tyre_start; nothing below changes the speeds or slips they read)
+    if p[TC.MODEL] != TY.RIGID_ID:
+        start_f = SL.tyre_start(p, s, ST.STF, s[ST.WF], s[ST.V], fz_f, p[VH.TYRES_FRONT], dt,
+                                0)
+        start_r = SL.tyre_start(p, s, ST.STR, s[ST.WR], s[ST.V], fz_r, p[VH.TYRES_REAR], dt,
+                                0)
+    else:
+        start_f = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        start_r = start_f
 
     bf, br = BR.split(p, AC.brake_torque(p, s, brake, dt))
     b_driven, b_other = VH.split_brakes(p, bf, br)
@@ -211,7 +232,7 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
                    f_grade, tsrc, n, k_rr, k_aero, a_rest)
     else:
         slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_driven, b_other, fz_f, fz_r, f_res, f_rr,
-                  f_aero, f_grade, tsrc, n, k_rr, k_aero, a_rest)
+                  f_aero, f_grade, tsrc, n, k_rr, k_aero, a_rest, start_f, start_r)
 
     # ---- coming to rest ----
     v1 = s[ST.V]
@@ -318,7 +339,7 @@ def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_eve
         t = t0 + i * dt
         while j + 1 < n_in and t_in[j + 1] <= t + 1e-9:
             j += 1
-        step(p, tab, s, thr_in[j], brk_in[j], gear_in[j], grade_in[j], dt)
+        _step_inline(p, tab, s, thr_in[j], brk_in[j], gear_in[j], grade_in[j], dt)
         left -= 1
         if left == 0:
             left = out_every

@@ -41,6 +41,19 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
     relaxed slip; 1: the kinematic slip itself (no lag); 2: that on the chord (see
     :func:`slip_step`).
     """
+    return _tyre_slopes(p, tyre_start(p, s, idx_st, w, v, fz, n_tyres, dt, mode), dt,
+                        j_wheel, mode)
+
+
+@jit_inline
+def tyre_start(p, s, idx_st, w, v, fz, n_tyres, dt, mode):
+    """The tyre model's part of :func:`_tyre_lin`: ``(F0, dF/dS, S, cw, ds, den)``, the
+    axle's force and slope at the (relaxed) slip ``S`` of the step's start, the relaxed slip's
+    weights and the slip denominator. It reads the state only (the start's speeds and relaxed
+    slip), so the kernel evaluates it for both axles as soon as their loads are known, ahead
+    of the drive and the road load: the Magic Formula's chain of libm calls (exp, atan, atan,
+    sincos) is the longest path of a step, and started first the rest of the step runs in its
+    shadow (issue 13); the same operations on the same numbers as before."""
     r = p[VH.RADIUS]
     rw = r * w
     den = max(abs(rw), abs(v), V_EPS)
@@ -71,6 +84,15 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
         cw = 1.0
         st = s_kin
     f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
+    return f0, dfds, st, cw, ds, den
+
+
+@jit_inline
+def _tyre_slopes(p, start, dt, j_wheel, mode):
+    """:func:`_tyre_lin` from :func:`tyre_start`'s ``start``: the chord near and past the
+    peak, the slopes in (w, v)."""
+    f0, dfds, st, cw, ds, den = start
+    r = p[VH.RADIUS]
     if f0 * st > 0.0 and dfds < f0 / st and \
             (mode == 2 or dt * (f0 / st) * cw * ds * r * r > den * j_wheel):
         dfds = f0 / st
@@ -82,6 +104,14 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
 @jit
 def _slip_solve(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv, g1_f0, g1_kw,
                 g1_kv, caps0, caps1):
+    """:func:`_slip_solve_inline` as a compiled call (the step's rarer solves)."""
+    return _slip_solve_inline(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
+                              g1_f0, g1_kw, g1_kv, caps0, caps1)
+
+
+@jit_inline
+def _slip_solve_inline(m, r, dt, tw, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv, g1_f0,
+                       g1_kw, g1_kv, caps0, caps1):
     """The linearly implicit step of body and wheel groups for a drive torque ``tw`` at the
     driven wheels: (dv, dw0, dw1, tb0, tb1), with Coulomb brake locking. Affine in ``tw`` as
     long as no wheel group changes between locked and turning."""
@@ -165,6 +195,19 @@ def _axle_forces(d, f0f, kwf, kvf, f0r, kwr, kvr, dv, dw0, dw1):
     return f0f + kwf * dw0 + kvf * dv, f0r + kwr * dw0 + kvr * dv
 
 
+@jit_inline
+def _solve_driven_inline(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0,
+                         g0_kw, g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o):
+    """:func:`_solve_driven` inlined with its solve (:func:`_slip_solve_inline`): the first
+    solve of every step (:func:`slip_step`'s loop), where a compiled call passed 20 numbers
+    and returned 8 through memory and spilled every live register around it (issue 13)."""
+    t_in, c_dry, c_src = dry_and_viscous(tw, drag_d, drag_k, w0)
+    dv, dw0, dw1, tb0, tb1 = _slip_solve_inline(m, r, dt, t_in, f_res, awd, w0, w1,
+                                                j0 + drag_k * dt, j1, g0_f0, g0_kw, g0_kv,
+                                                g1_f0, g1_kw, g1_kv, b_d + c_dry + c_src, b_o)
+    return dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src
+
+
 @jit
 def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw,
                   g0_kv, g1_f0, g1_kw, g1_kv, b_d, b_o):
@@ -182,7 +225,7 @@ def _solve_driven(m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f
 
 @jit_inline
 def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr, f_aero,
-              f_grade, tsrc, n, k_rr, k_aero, a_rest):
+              f_grade, tsrc, n, k_rr, k_aero, a_rest, start_f, start_r):
     """Body + wheel groups with slip tyres (any registered model), linearly implicit Euler.
 
     A tyre force the linearisation carries past the tyre's peak (a huge torque step, a stiff
@@ -197,7 +240,8 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
     ``k_aero``: the road load's speed slopes taken implicitly (0: explicit), as mass ``dt k``
     of the body. ``a_rest``: the static rolling resistance ``A cos(theta)`` of a step that
     starts at rest (``f_rr`` is 0 there, sgn 0): it acts on the body against the motion the
-    step starts, or holds the body if it stops that motion.
+    step starts, or holds the body if it stops that motion. ``start_f``, ``start_r``: each
+    axle's :func:`tyre_start` at the step's start (relaxed slip, mode 0).
     """
     m = p[VH.MASS] + dt * (k_rr + k_aero)
     r = p[VH.RADIUS]
@@ -216,17 +260,15 @@ def slip_step(p, tab, s, dt, tw, jpt, ja, jo, b_d, b_o, fz_f, fz_r, f_res, f_rr,
     drag_d, drag_k = engaged_drag(p, tab, s, n)
     j_front = j1 if d > 0.5 and d < 1.5 else j0
     j_rear = j0 if d > 0.5 else j1
-    f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_lin(p, s, ST.STF, s[ST.WF], v, fz_f,
-                                                   p[VH.TYRES_FRONT], dt, j_front, 0)
-    f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_lin(p, s, ST.STR, s[ST.WR], v, fz_r,
-                                                    p[VH.TYRES_REAR], dt, j_rear, 0)
+    f0f, kwf, kvf, stf, cwf, dsf, denf = _tyre_slopes(p, start_f, dt, j_front, 0)
+    f0r, kwr, kvr, str_, cwr, dsr, denr = _tyre_slopes(p, start_r, dt, j_rear, 0)
     peak_f = TY.axle_peak(p, fz_f, p[VH.TYRES_FRONT])
     peak_r = TY.axle_peak(p, fz_r, p[VH.TYRES_REAR])
     mode_f = 0
     mode_r = 0
     for _ in range(7):
         g0_f0, g0_kw, g0_kv, g1_f0, g1_kw, g1_kv = _groups(d, f0f, kwf, kvf, f0r, kwr, kvr)
-        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven(
+        dv, dw0, dw1, tb0, tb1, t_in, c_dry, c_src = _solve_driven_inline(
             m, r, dt, tw, drag_d, drag_k, f_res, awd, w0, w1, j0, j1, g0_f0, g0_kw, g0_kv,
             g1_f0, g1_kw, g1_kv, b_d, b_o)
         over = False

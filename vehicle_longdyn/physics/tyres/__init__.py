@@ -60,13 +60,23 @@ def tyre_peak(p, fz):
 
 
 @jit_inline
+def tyre_load(fz_axle, n_tyres):
+    """``fz_axle / n_tyres``, the load of one tyre, N: two tyres (every shipped axle) as the
+    product with 0.5, the same number to the bit (halving is exact in binary floating point:
+    both round the exact half) without a division on the step's critical path (issue 13)."""
+    if n_tyres == 2.0:
+        return fz_axle * 0.5
+    return fz_axle / n_tyres
+
+
+@jit_inline
 def axle_force_slope(p, slip, fz_axle, n_tyres):
     """Force and slope of an axle of ``n_tyres`` tyres sharing the load ``fz_axle``."""
-    f, k = tyre_force_slope(p, slip, fz_axle / n_tyres)
+    f, k = tyre_force_slope(p, slip, tyre_load(fz_axle, n_tyres))
     return n_tyres * f, n_tyres * k
 
 
 @jit_inline
 def axle_peak(p, fz_axle, n_tyres):
     """Peak force of an axle of ``n_tyres`` tyres, N."""
-    return n_tyres * tyre_peak(p, fz_axle / n_tyres)
+    return n_tyres * tyre_peak(p, tyre_load(fz_axle, n_tyres))

@@ -1,0 +1,84 @@
+"""The kernel's inlined copies equal its compiled calls to the bit (issue 13).
+
+``kernel.run`` inlines the step's body (``kernel._step_inline``) where every other caller
+calls ``kernel.step``; the slip step's first solve is inlined (``_solve_driven_inline``) where
+its other solves call ``_solve_driven``; the tyres' forces at a step's start are evaluated
+ahead of the drive (``slip_step.tyre_start``). The oracle of each: the same run stepped one
+``kernel.step`` call at a time from Python, recording a row every ``every`` steps with
+``kernel.record``, over every drive layout, tyre model and powertrain, a launch, braking to
+a stop and a held stop.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from vehicle_longdyn.io.config import config_from_flat, load_config
+from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import tyres as TY
+from vehicle_longdyn.physics.model import initial_state, pack
+
+from conftest import CONFIG_DIR
+
+CASES = (
+    ('sedan', {'gearbox.mode': 'auto'}),
+    ('sedan', {'vehicle.driven_axle': 'rear', 'tyre.model': 'brush'}),
+    ('sedan', {'vehicle.driven_axle': 'all', 'vehicle.tyres_per_axle': [3, 4]}),
+    ('sedan', {'tyre.model': 'rigid'}),
+    ('ev', {}),
+    ('diesel_van', {}),
+    ('textbook_cpp', {}),
+)
+
+
+def _cycle():
+    """Launch, cruise, a light lift, braking to a stop, a held stop, on changing grades."""
+    t = np.array([0.0, 1.5, 4.0, 6.0, 8.0, 10.5, 12.0])
+    throttle = np.array([0.9, 0.5, 0.2, 0.0, 0.0, 0.6, 0.6])
+    brake = np.array([0.0, 0.0, 0.0, 0.5, 0.3, 0.0, 0.0])
+    gear = np.array([1, 2, 2, 2, 1, 1, 1])
+    grade = np.array([0.0, 0.03, -0.02, 0.0, 0.05, 0.05, 0.0])
+    return t, throttle, brake, gear, grade
+
+
+@pytest.mark.parametrize('name, flat', CASES)
+def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
+    config = config_from_flat(flat, load_config(os.path.join(CONFIG_DIR, f'{name}.yaml')))
+    p, tab = pack(config)
+    t, throttle, brake, gear, grade = _cycle()
+    dt, every, n_steps = 1e-3, 10, 13000
+    n_rows = n_steps // every + 1
+    s_run = initial_state(p, tab)
+    out_run = np.zeros((K.N_OUT, n_rows))
+    rows = K.run(p, tab, s_run, t, throttle, brake, gear, grade, dt, n_steps, every, out_run)
+    assert rows == n_rows
+
+    s = initial_state(p, tab)
+    out = np.zeros((K.N_OUT, n_rows))
+    K.record(p, s, dt, out, 0)
+    j = 0
+    for i in range(n_steps):
+        while j + 1 < len(t) and t[j + 1] <= i * dt + 1e-9:
+            j += 1
+        K.step(p, tab, s, throttle[j], brake[j], gear[j], grade[j], dt)
+        if (i + 1) % every == 0:
+            K.record(p, s, dt, out, (i + 1) // every)
+    assert np.array_equal(out_run, out)
+    assert np.array_equal(s_run, s)
+    # the run went through what it should: a launch, a stop and rolling again
+    assert out[1].max() > 3.0 and out[1].min() == 0.0 and out[1, -1] > 0.0
+
+
+@pytest.mark.parametrize('n', [1.0, 2.0, 3.0, 4.0, 6.0])
+def test_the_load_of_one_tyre_is_the_quotient_to_the_bit(n):
+    rng = np.random.default_rng(13)
+    loads = np.concatenate([rng.uniform(0.0, 2e4, 2000), 10.0 ** rng.uniform(-320, 300, 2000),
+                            [0.0, -0.0, 5e-324, 1e-310, 1.7976931348623157e308, -3.5e3,
+                             math.inf, -math.inf]])
+    for fz in loads:
+        expected = fz / n
+        got = TY.tyre_load(fz, n)
+        assert got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected)
+    assert math.isnan(TY.tyre_load(math.nan, n))
