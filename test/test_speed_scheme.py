@@ -28,7 +28,7 @@ from vehicle_longdyn.physics.model import constant_inputs, simulate, Simulator
 KMH = 3.6
 DATA = pathlib.Path(__file__).resolve().parent / 'data'
 #: kernel steps per simulated second the scheme may take on a drive cycle (fixed: 1000;
-#: steps of at most 10 ms: >= 100; measured 14-20 on UDDS, 11-12 on HWFET)
+#: steps of at most 10 ms: >= 100; measured 13-17 on UDDS, 11-12 on HWFET)
 MAX_STEPS_PER_S = 25.0
 
 
@@ -217,7 +217,10 @@ def test_an_event_is_located_by_bisection(sedan):
     upshifts, each a threshold crossing and an engagement. A step that switched something
     bounds the event: the next steps halve what is left up to it (at most log2(100) = 7
     rejections from a 100 ms step per event) instead of growing past it after each accepted
-    step (71 rejections before, 44 now); the shifts fall on the run's own fine steps."""
+    step (71 rejections before, 44 with the bisection); a threshold crossing (the launch
+    speed, the upshift speed) is predicted from the driven speed, linear over the rejected
+    step, and the steps go to just before it (28: at most 4 per event); the shifts fall on
+    the run's own fine steps."""
     from vehicle_longdyn.physics import kernel as K
     from vehicle_longdyn.physics import stepper
     from vehicle_longdyn.physics.model import initial_state, pack
@@ -234,7 +237,44 @@ def test_an_event_is_located_by_bisection(sedan):
     events = np.count_nonzero(np.diff(gear) != 0)
     assert events >= 8 and gear.max() >= 5                   # 4 upshifts, out and in
     counts = stepper.step_counts(ctl)
-    assert counts['rejected'] <= 7 * events, counts
+    assert counts['rejected'] <= 4 * events, counts
+
+
+def test_a_car_held_at_the_edge_of_the_hold_takes_long_steps():
+    """FASTSim's Fusion in first gear at 10 % throttle from rest: the drive torque is at the
+    edge of what the standstill hold and the static rolling resistance hold, so the solver
+    lets go and catches the car again with speeds of 1e-21 m/s and 1e-4 rad/s, as the fixed
+    run does. Such a flicker is no event (stepper.REST_BAND): the 3 s take a few hundred
+    kernel steps, not 3,000 fine ones (3,057 before), and the car stays at rest as in the
+    fixed 1 kHz run."""
+    from vehicle_longdyn.physics import kernel as K
+    from vehicle_longdyn.physics import stepper
+    from vehicle_longdyn.physics.model import initial_state, pack
+    cfg = _config('fastsim_fusion')
+    cycle = constant_inputs(3.0, throttle=0.1, gear=1)
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    p, tab = pack(cfg)
+    s = initial_state(p, tab)
+    out = np.zeros((K.N_OUT, 301))            # channel-major (kernel.record)
+    ctl = stepper.control_memory(100)
+    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
+                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
+                       3000, 10, 100, out)
+    assert rows == fixed.time_s.size
+    assert np.abs(fixed.speed_m_per_s).max() < 1e-9          # held at rest
+    assert np.abs(out[1, :rows]).max() < 1e-9
+    counts = stepper.step_counts(ctl)
+    assert sum(counts.values()) <= 600 and counts['macro'] > 0, counts
+    # a real launch from rest is still an event located to the fine step: at 20 % throttle
+    # the car moves off, the refined run within 0.1 mm/s of the fixed one
+    cycle = constant_inputs(3.0, throttle=0.2, gear=1)
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    run = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0,
+                   max_step_s=DEFAULT_MAX_STEP_S)
+    assert fixed.speed_m_per_s[-1] > 1.0
+    assert np.abs(run.speed_m_per_s - fixed.speed_m_per_s).max() < 1e-4
+    moving = np.flatnonzero(fixed.speed_m_per_s > 1e-3)[0]
+    assert np.flatnonzero(run.speed_m_per_s > 1e-3)[0] == moving
 
 
 def test_a_bad_max_step_is_one_line(sedan):

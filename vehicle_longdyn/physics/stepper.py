@@ -20,7 +20,10 @@ whenever the count is a multiple of ``out_every``, exactly as
   is sized for ``SPEED_TOL``).
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step (a step that switched something bounds the
-  event under these inputs, and the steps after it halve what is left up to the bound), so
+  event under these inputs, and the steps after it halve what is left up to the bound; a
+  gear threshold or the launch speed crossed is predicted instead: the steps go to just
+  before where the driven wheels' speed, linear over the rejected step, crossed it
+  (:func:`_crossing`), then through the few fine steps up to just after it), so
   launches, shifts, lock-up, stops and slip events happen at the fine step where the
   reference puts them (a shift's engagement, a
   timed event, is stepped to exactly). Where the state stays rough (a slip event) the fine
@@ -52,8 +55,18 @@ assert _HISTORY_END - _HISTORY_START == 2 * AC.DELAY_CAPACITY
 
 #: largest |slip| a macro step may start or end with (the tyres' near-linear range)
 SLIP_SMOOTH = 0.02
-#: largest change of a slip over one macro step (a transient after a pedal change)
-SLIP_STEP = 0.002
+#: largest change of a slip over one macro step (a transient after a pedal change; 0.002
+#: before: 4 % more kernel steps on the 8 pairs of test_speed_scheme, E+ within 0.011 % of the
+#: fixed 1 kHz run then, within 0.025 % now)
+SLIP_STEP = 0.004
+#: speeds within this of zero (m/s for the body, rad/s for the wheel groups) count as zero in
+#: the event test (:func:`_switched`): held at rest at the edge of the standstill hold, the
+#: solver leaves the car and its wheels at 1e-31 m/s and up to 1e-4 rad/s and catches them,
+#: and every such flicker was an event located by bisection (about 120 fine steps per launch
+#: of FASTSim's Fusion on UDDS); a stop or lock-up from any real speed still is one
+REST_BAND = 1e-3
+#: fine steps either side of a predicted event (:func:`_crossing`) the steps towards it leave
+EVENT_MARGIN = 1
 #: the local error estimate of a macro step's speed the next step is sized for, m/s: half the
 #: step times the change of the body's acceleration over it (the implicit Euler step against
 #: the trapezoidal rule); it keeps the steps short while a pedal change's transient or the
@@ -135,13 +148,23 @@ def _pending(p, tab, s, gear_cmd):
 def _switched(c, s):
     """True if the macro step from checkpoint ``c`` to ``s`` switched something discrete: the
     gear, a shift target, the clutch, the standstill hold, a wheel locking or unlocking, a
-    stop or a turn-round (an event: it happened at one point inside the step)."""
+    stop or a turn-round (an event: it happened at one point inside the step). A speed within
+    :data:`REST_BAND` of zero counts as zero: leaving rest by 1e-31 m/s is no event, nor is
+    the hold letting go or catching while the body stays within it."""
     if s[ST.GEAR] != c[ST.GEAR] or s[ST.TARGET] != c[ST.TARGET] \
-            or s[ST.CLUTCH] != c[ST.CLUTCH] or s[ST.STUCK] != c[ST.STUCK]:
+            or s[ST.CLUTCH] != c[ST.CLUTCH]:
         return True
-    if (s[ST.WF] == 0.0) != (c[ST.WF] == 0.0) or (s[ST.WR] == 0.0) != (c[ST.WR] == 0.0):
+    if (abs(s[ST.WF]) <= REST_BAND) != (abs(c[ST.WF]) <= REST_BAND) \
+            or (abs(s[ST.WR]) <= REST_BAND) != (abs(c[ST.WR]) <= REST_BAND):
         return True
-    return (s[ST.V] == 0.0) != (c[ST.V] == 0.0) or s[ST.V] * c[ST.V] < 0.0
+    rest_c = abs(c[ST.V]) <= REST_BAND
+    rest_s = abs(s[ST.V]) <= REST_BAND
+    if rest_s != rest_c:
+        return True
+    if rest_s:
+        # the hold let go and caught again, or not yet caught: no motion to locate
+        return False
+    return s[ST.STUCK] != c[ST.STUCK] or s[ST.V] * c[ST.V] < 0.0
 
 
 @jit
@@ -155,6 +178,36 @@ def _smooth(p, c, s):
             or abs(s[ST.SLIPR] - c[ST.SLIPR]) > SLIP_STEP:
         return False
     return not _rough(p, s)
+
+
+@jit
+def _crossing(p, tab, c, s):
+    """The fraction of the macro step from checkpoint ``c`` to ``s`` at which the driven
+    wheels' speed, linear over the step, crosses a threshold of the gear logic in the
+    engaged gear (the launch speed; an automatic's upshift and downshift speeds); -1.0 if it
+    crosses none (the event is of another kind: it is located by bisection)."""
+    g = int(c[ST.GEAR])
+    if g < 1 or s[ST.GEAR] != c[ST.GEAR]:
+        return -1.0
+    n = GB.gear_ratio(p, tab, g)
+    w0 = n * GB.driven_speed(p, c)
+    w1 = n * GB.driven_speed(p, s)
+    if w0 == w1:
+        return -1.0
+    best = 2.0
+    for k in range(3):
+        if k == 0:
+            limit = p[SC.LAUNCH]
+        elif p[GB.AUTO] <= 0.5:
+            break
+        elif k == 1:
+            limit = min(p[GB.UPSHIFT], SC.LIMITER_START * p[SC.MAX_SPEED])
+        else:
+            limit = p[GB.DOWNSHIFT]
+        f = (limit - w0) / (w1 - w0)
+        if 0.0 <= f < best:
+            best = f
+    return best if best <= 1.0 else -1.0
 
 
 @jit
@@ -247,12 +300,17 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
     # these inputs: the steps towards it halve what is left up to it (bisection), instead of
     # growing past it again after each accepted step
     bound = -1
+    # the step just before a predicted event (_crossing): the steps go there first, then
+    # through the few steps up to the bound placed just after it
+    near = -1
     while left > 0:
         done = int(s[ST.NSTEP])
         m = min(int(ctl[CTL_TRY]), left)
         if s[ST.TARGET] != ST.NO_TARGET:
             m = min(m, _steps_before_engaging(s, dt))
-        if bound > done:
+        if near > done:
+            m = min(m, near - done)
+        elif bound > done:
             m = min(m, max((bound - done) // 2, 1))
         rough = m > 1 and _rough(p, s)
         if m > 1 and not rough and not _pending(p, tab, s, gear_cmd):
@@ -274,10 +332,19 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
                 ctl[CTL_TRY] = max(min(int(grow), coarse), 2)
                 ctl[CTL_BACKOFF] = 1.0
                 continue
+            f = _crossing(p, tab, work, s) if event and m > 4 else -1.0
             _copy(work, s)
             ctl[CTL_REJECTED] += 1.0
             if event:
                 bound = done + m
+                if f >= 0.0:
+                    # a threshold crossed: step to just before where the driven speed,
+                    # linear over the step, crossed it; a prediction that misses is
+                    # rejected and bounds the event again
+                    k = int(f * m)
+                    bound = min(bound, done + k + EVENT_MARGIN + 1)
+                    near = done + k - EVENT_MARGIN
+                    continue
             if m >= 4:
                 # bisect towards an event; shorten by the error's estimate where smooth
                 ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
