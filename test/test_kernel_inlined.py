@@ -6,7 +6,8 @@ its other solves call ``_solve_driven``; the tyres' forces at a step's start are
 ahead of the drive (``slip_step.tyre_start``). The oracle of each: the same run stepped one
 ``kernel.step`` call at a time from Python, recording a row every ``every`` steps with
 ``kernel.record``, over every drive layout, tyre model and powertrain, a launch, braking to
-a stop and a held stop.
+a stop and a held stop. The Magic Formula of two tyres at once
+(``magic_formula.force_slope_pair``, the axles interleaved) against two single calls.
 """
 
 import math
@@ -18,6 +19,7 @@ import pytest
 from vehicle_longdyn.io.config import config_from_flat, load_config
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import tyres as TY
+from vehicle_longdyn.physics.tyres import magic_formula as MF
 from vehicle_longdyn.physics.model import initial_state, pack
 
 from conftest import CONFIG_DIR
@@ -82,3 +84,26 @@ def test_the_load_of_one_tyre_is_the_quotient_to_the_bit(n):
         got = TY.tyre_load(fz, n)
         assert got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected)
     assert math.isnan(TY.tyre_load(math.nan, n))
+
+
+def test_the_magic_formula_of_two_tyres_at_once_is_each_tyre_s_to_the_bit():
+    config = load_config(os.path.join(CONFIG_DIR, 'sedan.yaml'))
+    p, _ = pack(config)
+    rng = np.random.default_rng(14)
+    slips = np.concatenate([rng.uniform(-1.0, 1.0, 300), 10.0 ** rng.uniform(-12, 0, 100),
+                            [0.0, -0.0, 1.0, -1.0, 1e-300]])
+    loads = np.concatenate([rng.uniform(-500.0, 2e4, 300), 10.0 ** rng.uniform(-30, 6, 100),
+                            [0.0, -1.0, 5e-324, 1e5, 4e4]])
+    pairs = 0
+    for i in range(len(slips)):
+        sa, fa = slips[i], loads[i]
+        sb, fb = slips[-1 - i], loads[(7 * i) % len(loads)]
+        got = MF.force_slope_pair(p, sa, fa, sb, fb)
+        want = MF.force_slope(p, sa, fa) + MF.force_slope(p, sb, fb)
+        assert got == want, (sa, fa, sb, fb)
+        pairs += fa > 0.0 and fb > 0.0 and got[0] != 0.0
+    assert pairs > 100          # most pairs carry a force: the formula ran, not the guard
+    # a load beyond the peak's zero (D <= 0: no force) on one tyre only
+    d_zero = -p[MF.A2] / p[MF.A1] * 1000.0
+    got = MF.force_slope_pair(p, 0.1, 2.0 * d_zero, 0.1, 4000.0)
+    assert got[:2] == (0.0, 0.0) and got[2:] == MF.force_slope(p, 0.1, 4000.0) and got[2] > 0.0

@@ -186,13 +186,10 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     fz_f, fz_r = VH.axle_loads(p, cth, sth, s[ST.ACCEL])
     s[ST.FZF] = fz_f
     s[ST.FZR] = fz_r
-    # the slip tyres' forces at the step's start, first: their libm chain is the step's longest
-    # path (slip_step.tyre_start; nothing below changes the speeds or slips they read)
+    # the slip tyres' forces at the step's start, first: their libm chains are the step's
+    # longest path (slip_step.tyre_start_pair; nothing below changes what they read)
     if p[TC.MODEL] != TY.RIGID_ID:
-        start_f = SL.tyre_start(p, s, ST.STF, s[ST.WF], s[ST.V], fz_f, p[VH.TYRES_FRONT], dt,
-                                0)
-        start_r = SL.tyre_start(p, s, ST.STR, s[ST.WR], s[ST.V], fz_r, p[VH.TYRES_REAR], dt,
-                                0)
+        start_f, start_r = SL.tyre_start_pair(p, s, fz_f, fz_r, dt)
     else:
         start_f = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         start_r = start_f

@@ -49,11 +49,35 @@ def _tyre_lin(p, s, idx_st, w, v, fz, n_tyres, dt, j_wheel, mode):
 def tyre_start(p, s, idx_st, w, v, fz, n_tyres, dt, mode):
     """The tyre model's part of :func:`_tyre_lin`: ``(F0, dF/dS, S, cw, ds, den)``, the
     axle's force and slope at the (relaxed) slip ``S`` of the step's start, the relaxed slip's
-    weights and the slip denominator. It reads the state only (the start's speeds and relaxed
-    slip), so the kernel evaluates it for both axles as soon as their loads are known, ahead
-    of the drive and the road load: the Magic Formula's chain of libm calls (exp, atan, atan,
-    sincos) is the longest path of a step, and started first the rest of the step runs in its
-    shadow (issue 13); the same operations on the same numbers as before."""
+    weights and the slip denominator (:func:`_relaxed_slip`)."""
+    st, cw, ds, den = _relaxed_slip(p, s, idx_st, w, v, dt, mode)
+    f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
+    return f0, dfds, st, cw, ds, den
+
+
+@jit_inline
+def tyre_start_pair(p, s, fz_f, fz_r, dt):
+    """:func:`tyre_start` of the front and the rear axle (relaxed slips, mode 0), the two
+    axles' tyre forces taken together (``tyres.axle_pair_force_slope``: the Magic Formula's
+    two libm chains overlap). It reads the state
+    only (the start's speeds and relaxed slips), so the kernel evaluates it as soon as the
+    axle loads are known, ahead of the drive and the road load: those chains are the longest
+    path of a step, and started first the rest of the step runs in their shadow (issue 13);
+    the same operations on the same numbers as :func:`tyre_start`."""
+    v = s[ST.V]
+    st_f, cw_f, ds_f, den_f = _relaxed_slip(p, s, ST.STF, s[ST.WF], v, dt, 0)
+    st_r, cw_r, ds_r, den_r = _relaxed_slip(p, s, ST.STR, s[ST.WR], v, dt, 0)
+    f0_f, dfds_f, f0_r, dfds_r = TY.axle_pair_force_slope(p, st_f, fz_f, p[VH.TYRES_FRONT],
+                                                          st_r, fz_r, p[VH.TYRES_REAR])
+    return (f0_f, dfds_f, st_f, cw_f, ds_f, den_f), (f0_r, dfds_r, st_r, cw_r, ds_r, den_r)
+
+
+@jit_inline
+def _relaxed_slip(p, s, idx_st, w, v, dt, mode):
+    """The slip the tyre force is taken at, ``(S, cw, ds, den)``: the kinematic slip with the
+    regularised denominator ``den`` (``ds`` 0 where it is held at +-1) relaxed with weight
+    ``cw`` towards the stored transient slip ``s[idx_st]`` (``mode`` 0; 1 and 2: the kinematic
+    slip itself, see :func:`_tyre_lin`)."""
     r = p[VH.RADIUS]
     rw = r * w
     den = max(abs(rw), abs(v), V_EPS)
@@ -83,8 +107,7 @@ def tyre_start(p, s, idx_st, w, v, fz, n_tyres, dt, mode):
         # no relaxation, or a length so short (5e-324 m) that it relaxes within any step
         cw = 1.0
         st = s_kin
-    f0, dfds = TY.axle_force_slope(p, st, fz, n_tyres)
-    return f0, dfds, st, cw, ds, den
+    return st, cw, ds, den
 
 
 @jit_inline

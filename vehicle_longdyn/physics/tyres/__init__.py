@@ -77,6 +77,21 @@ def axle_force_slope(p, slip, fz_axle, n_tyres):
 
 
 @jit_inline
+def axle_pair_force_slope(p, slip_f, fz_axle_f, n_f, slip_r, fz_axle_r, n_r):
+    """:func:`axle_force_slope` of the front and the rear axle, ``(F_f, k_f, F_r, k_r)``: the
+    Magic Formula's two axles interleaved (:func:`magic_formula.force_slope_pair`, the same
+    numbers), any other model one axle after the other."""
+    fz_f = tyre_load(fz_axle_f, n_f)
+    fz_r = tyre_load(fz_axle_r, n_r)
+    if p[common.MODEL] == _MF:
+        f_f, k_f, f_r, k_r = magic_formula.force_slope_pair(p, slip_f, fz_f, slip_r, fz_r)
+    else:
+        f_f, k_f = tyre_force_slope(p, slip_f, fz_f)
+        f_r, k_r = tyre_force_slope(p, slip_r, fz_r)
+    return n_f * f_f, n_f * k_f, n_r * f_r, n_r * k_r
+
+
+@jit_inline
 def axle_peak(p, fz_axle, n_tyres):
     """Peak force of an axle of ``n_tyres`` tyres, N."""
     return n_tyres * tyre_peak(p, tyre_load(fz_axle, n_tyres))

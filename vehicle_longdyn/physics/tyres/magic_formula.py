@@ -36,13 +36,44 @@ BX_MAX = 1e100    # |B X| beyond this changes no bit of the force (atan is pi / 
 @jit_inline
 def force_slope(p, slip, fz):
     """Force of one tyre, N, and its slope dF/dS, at slip -1..1 and tyre load ``fz`` (N)."""
-    if fz <= 0.0:
+    valid, d, bcd, e, bx = _coefficients(p, slip, fz)
+    if not valid:
         return 0.0, 0.0
+    bphi = _b_phi(e, bx)
+    return _force_slope_of(d, bcd, e, bx, bphi, _angle(p, bphi))
+
+
+@jit_inline
+def force_slope_pair(p, slip_a, fz_a, slip_b, fz_b):
+    """:func:`force_slope` of two tyres (the step's two axles) at once, ``(F_a, dF_a/dS,
+    F_b, dF_b/dS)``: the same operations on the same numbers, each stage of the formula
+    taken for both tyres before the next, so the two chains of libm calls (exp, atan, atan,
+    sincos: the step's longest path) overlap instead of following each other (issue 13:
+    bench_physics 1.12x)."""
+    valid_a, d_a, bcd_a, e_a, bx_a = _coefficients(p, slip_a, fz_a)
+    valid_b, d_b, bcd_b, e_b, bx_b = _coefficients(p, slip_b, fz_b)
+    bphi_a = _b_phi(e_a, bx_a)
+    bphi_b = _b_phi(e_b, bx_b)
+    angle_a = _angle(p, bphi_a)
+    angle_b = _angle(p, bphi_b)
+    f_a, k_a = _force_slope_of(d_a, bcd_a, e_a, bx_a, bphi_a, angle_a) if valid_a \
+        else (0.0, 0.0)
+    f_b, k_b = _force_slope_of(d_b, bcd_b, e_b, bx_b, bphi_b, angle_b) if valid_b \
+        else (0.0, 0.0)
+    return f_a, k_a, f_b, k_b
+
+
+@jit_inline
+def _coefficients(p, slip, fz):
+    """The formula's first stage: ``(valid, D, BCD, E, B X)``; not valid (no force) without
+    a load or a peak (then ``B X`` = 0, so the later stages take nothing long)."""
+    if fz <= 0.0:
+        return False, 0.0, 0.0, 0.0, 0.0
     fzk = fz * 0.001
     c = p[SHAPE_C]
     d0 = p[A1] * fzk * fzk + p[A2] * fzk
     if d0 <= 0.0:
-        return 0.0, 0.0
+        return False, 0.0, 0.0, 0.0, 0.0
     bcd = (p[A3] * fzk * fzk + p[A4] * fzk) * math.exp(-p[A5] * fzk)
     d = d0 * p[FRICTION_SCALE]
     b = bcd / (c * d)
@@ -52,11 +83,25 @@ def force_slope(p, slip, fz):
     # took every state with it (the kernel fuzz); atan(B X) is pi / 2 to the last bit long
     # before, so the force is unchanged and the slope (~1 / (B X)^2) stays ~0
     bx = min(max(b * (100.0 * slip), -BX_MAX), BX_MAX)
-    # B phi = (1 - E) B X + E atan(B X): no E / B; and D C B = BCD, dphi/dX = 1 - E + E / q,
-    # one division for the slope (the same formula, rounded differently: no division on the
-    # chain exp -> atan -> atan -> sincos)
-    bphi = (1.0 - e) * bx + e * math.atan(bx)
-    angle = c * math.atan(bphi)
+    return True, d, bcd, e, bx
+
+
+@jit_inline
+def _b_phi(e, bx):
+    """``B phi = (1 - E) B X + E atan(B X)``: no E / B (and D C B = BCD below: no division
+    on the chain exp -> atan -> atan -> sincos)."""
+    return (1.0 - e) * bx + e * math.atan(bx)
+
+
+@jit_inline
+def _angle(p, bphi):
+    """``C atan(B phi)``."""
+    return p[SHAPE_C] * math.atan(bphi)
+
+
+@jit_inline
+def _force_slope_of(d, bcd, e, bx, bphi, angle):
+    """``(D sin(angle), dF/dS)``, ``dphi/dX = 1 - E + E / q``: one division for the slope."""
     q = 1.0 + bx * bx
     slope = 100.0 * bcd * math.cos(angle) * ((1.0 - e) * q + e) / (q * (1.0 + bphi * bphi))
     return d * math.sin(angle), slope
