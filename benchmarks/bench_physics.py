@@ -6,9 +6,9 @@ Run: python benchmarks/bench_physics.py   (no asserts on time: shared, noisy mac
 
 ``--against DIR`` compares this source tree with another checkout of the package (e.g. a
 ``git worktree`` of an older commit) in one run: the timed 1800 s run in a fresh process per
-tree, alternately A B A B (``--rounds``, default 5), and prints each tree's median real-time
-factor (wall and CPU) and the ratio, so a change of the kernel is measured against its base
-under the same load.
+tree, alternately A B A B (``--rounds``, default 5; the fastest of ``--repeats`` runs, default
+3, in each process), and prints each tree's median real-time factor (wall and CPU) and the
+ratio, so a change of the kernel is measured against its base under the same load.
 """
 
 import argparse
@@ -60,29 +60,36 @@ SEED = %r
 cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(sys.argv[1] + '/config/sedan.yaml'))
 simulate(cfg, random_cycle(5.0))
 cycle = random_cycle(%r)
-t0, c0 = time.perf_counter(), time.process_time()
-if sys.argv[2] == 'run':
-    simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
-print(time.perf_counter() - t0, time.process_time() - c0)
+walls, cpus = [], []
+for _ in range(int(sys.argv[3]) if sys.argv[2] == 'run' else 1):
+    t0, c0 = time.perf_counter(), time.process_time()
+    if sys.argv[2] == 'run':
+        simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    walls.append(time.perf_counter() - t0)
+    cpus.append(time.process_time() - c0)
+print(min(walls), min(cpus))
 """
 
 
-def against(other, rounds):
-    """A B A B: this tree and ``other`` in fresh processes; print medians and the ratio."""
+def against(other, rounds, repeats=3):
+    """A B A B: this tree and ``other`` in fresh processes, each timing ``repeats`` runs and
+    keeping its fastest (a loaded machine's spikes hit single runs); print the medians over
+    the rounds and the ratio."""
     trees = {'this': ROOT, 'other': pathlib.Path(other).resolve()}
     # the same cycle and timing code for both trees (the other may predate this benchmark)
     code = _TIMED % (SEED, inspect.getsource(random_cycle), DURATION_S)
     for tree in trees.values():      # compile (or load the cache) of each tree once
-        subprocess.run([sys.executable, '-c', code, str(tree), 'warm'], check=True,
+        subprocess.run([sys.executable, '-c', code, str(tree), 'warm', '1'], check=True,
                        capture_output=True, cwd=tree)
     runs = {name: [] for name in trees}
     for _ in range(rounds):
         for name, tree in trees.items():
-            out = subprocess.run([sys.executable, '-c', code, str(tree), 'run'], check=True,
-                                 capture_output=True, text=True, cwd=tree)
+            out = subprocess.run([sys.executable, '-c', code, str(tree), 'run', str(repeats)],
+                                 check=True, capture_output=True, text=True, cwd=tree)
             runs[name].append(tuple(float(x) for x in out.stdout.split()))
     print(f'physics A/B: {DURATION_S:.0f} s cycle, 1 kHz, MF tyre, sedan (auto); '
-          f'{rounds} rounds alternating, a fresh process per run; load average '
+          f'{rounds} rounds alternating, a fresh process per round and tree, the fastest of '
+          f'{repeats} runs in each; load average '
           f'{os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)')
     rtf = {}
     for name, tree in trees.items():
@@ -99,9 +106,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--against', metavar='DIR', help='another checkout to compare with (A/B)')
     ap.add_argument('--rounds', type=int, default=5, help='A/B rounds (default 5)')
+    ap.add_argument('--repeats', type=int, default=3,
+                    help='timed runs per process in --against, the fastest kept (default 3)')
     args = ap.parse_args(argv)
     if args.against:
-        against(args.against, max(args.rounds, 1))
+        against(args.against, max(args.rounds, 1), max(args.repeats, 1))
         return
     cfg = config_from_flat({'gearbox.mode': 'auto'}, load_config(str(ROOT / 'config/sedan.yaml')))
     cycle = random_cycle(DURATION_S)
