@@ -251,7 +251,14 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
     """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``)
     into the channel-major ``out``: its dense output inside (:data:`HELD_CHANNELS` at the
     end's values, the others linear), the state at its end; ``ends`` is scratch of two
-    samples (``(N_OUT, 2)``). Channel by channel: each writes a contiguous run."""
+    samples (``(N_OUT, 2)``). Channel by channel: each writes a contiguous run.
+
+    The rows are written here, as the steps go. Measured slower on Fusion UDDS (session 6,
+    A/B in alternating processes): through a small staging block copied out every 128 rows
+    (+1.8 ms), from a log of the steps' ends expanded channel by channel after every 2,048
+    ends (+0.3 ms), that with cache-bypassing stores (+2.4 ms). The 23 MB of 100 Hz rows cost
+    their memory traffic wherever they are written (a fill of 23 MB alone: 1.3 ms with one
+    block in use, 3.1 ms with two, as a caller holding the last result has)."""
     end = done + m
     j = (done // out_every + 1) * out_every       # the first grid step after ``done``
     if j < end:
