@@ -244,3 +244,13 @@ def test_a_bad_speed_cycle_is_refused_in_one_line(tt, vt):
     with pytest.raises(ValueError, match='^speed cycle must have increasing time and finite '
                                          'speeds >= 0$'):
         Driver(vl.load_config('ev')).drive(np.array(tt), np.array(vt))
+
+
+@pytest.mark.parametrize('duration_s', [0.05, 0.0999])
+def test_a_speed_cycle_shorter_than_one_control_period_is_refused_in_one_line(duration_s):
+    """Two valid samples closer than one control period (0.1 s at 10 Hz) leave no period to
+    drive: one line naming the duration and the allowed minimum (was a bare IndexError)."""
+    with pytest.raises(ValueError, match=r'^speed cycle duration = .* s is invalid: allowed '
+                                         r'>= 0\.1 s \(one control period at control_rate_hz '
+                                         r'10\)$'):
+        Driver(vl.load_config('ev')).drive(np.array([0.0, duration_s]), np.array([0.0, 1.0]))

@@ -334,6 +334,10 @@ class Driver:
         per = int(round(rate / p.control_rate_hz))
         coarse = coarse_steps(p.max_step_s, rate)
         n_ctrl = int(math.floor((tt[-1] - tt[0]) / dt_ctrl + 1e-9))
+        if n_ctrl < 1:
+            raise ValueError(f'speed cycle duration = {tt[-1] - tt[0]!r} s is invalid: allowed '
+                             f'>= {dt_ctrl:g} s (one control period at control_rate_hz '
+                             f'{p.control_rate_hz:g})')
         grade = float(road_grade)
         C.set_grade_force(self._d, self.mass * self.config.environment.gravity_m_per_s2
                           * math.sin(math.atan(grade)))
