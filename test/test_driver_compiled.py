@@ -95,25 +95,6 @@ def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
     assert not C.table_is_monotone(nan)
 
 
-@pytest.mark.parametrize('n', [1, 2, 3, 131, 200])
-def test_interp_grid_is_numpy_s_interp_to_the_bit(n):
-    """On the driver's linspace grids (the interval read off the spacing) and on uneven and
-    tied sorted grids (only slower): numpy's number, at, beside and between the knots."""
-    rng = np.random.default_rng(200 + n)
-    grids = [np.linspace(0.0, rng.uniform(50.0, 900.0), n), np.linspace(-3.0, 7.0, n),
-             np.sort(rng.uniform(-5.0, 5.0, n))]
-    if n > 3:
-        tied = np.sort(rng.uniform(0.0, 10.0, n))
-        tied[n // 2:n // 2 + 3] = tied[n // 2]
-        grids.append(tied)
-    for xp in grids:
-        fp = rng.uniform(-100.0, 100.0, n)
-        x = np.concatenate([rng.uniform(xp[0] - 1.0, xp[-1] + 1.0, 300), xp,
-                            np.nextafter(xp, np.inf), np.nextafter(xp, -np.inf),
-                            [np.nan, np.inf, -np.inf]])
-        _bits_equal([C.interp_grid(float(v), xp, fp) for v in x], np.interp(x, xp, fp))
-
-
 @pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
 def test_interp_from_walking_forwards_is_numpy_s_interp_to_the_bit(n):
     """Many points in non-decreasing order, each from the interval of the point before."""

@@ -212,6 +212,24 @@ def test_rows_inside_a_macro_step_are_the_implicit_step_s_dense_output(sedan):
     assert np.abs(run.speed_m_per_s - fixed.speed_m_per_s).max() < 5e-3
 
 
+def _stepped(cfg, cycle):
+    """The error-controlled stepper alone (``stepper.run``: steps of up to 100 ms refined to
+    1 kHz, a row every 10 ms) over ``cycle``: the rows written (channel-major, as
+    ``kernel.record`` writes them) and the kernel step counts."""
+    from vehicle_longdyn.physics import kernel as K
+    from vehicle_longdyn.physics import stepper
+    from vehicle_longdyn.physics.model import initial_state, pack
+    p, tab = pack(cfg)
+    s = initial_state(p, tab)
+    n_steps = int(round(cycle.time_s[-1] / 0.001))
+    out = np.zeros((K.N_OUT, n_steps // 10 + 1))
+    ctl = stepper.control_memory(100)
+    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
+                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
+                       n_steps, 10, 100, out)
+    return out[:, :rows], stepper.step_counts(ctl)
+
+
 def test_an_event_is_located_by_bisection(sedan):
     """FASTSim's Fusion (automatic box) at a held 35 % throttle from rest for 40 s: four
     upshifts, each a threshold crossing and an engagement. A step that switched something
@@ -221,22 +239,11 @@ def test_an_event_is_located_by_bisection(sedan):
     speed, the upshift speed) is predicted from the driven speed, linear over the rejected
     step, and the steps go to just before it (28: at most 4 per event); the shifts fall on
     the run's own fine steps."""
-    from vehicle_longdyn.physics import kernel as K
-    from vehicle_longdyn.physics import stepper
-    from vehicle_longdyn.physics.model import initial_state, pack
     cfg = _config('fastsim_fusion')
-    cycle = constant_inputs(40.0, throttle=0.35, gear=1)
-    p, tab = pack(cfg)
-    s = initial_state(p, tab)
-    out = np.zeros((K.N_OUT, 4001))           # channel-major (kernel.record)
-    ctl = stepper.control_memory(100)
-    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
-                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
-                       40000, 10, 100, out)
-    gear = out[6, :rows]
+    out, counts = _stepped(cfg, constant_inputs(40.0, throttle=0.35, gear=1))
+    gear = out[6]
     events = np.count_nonzero(np.diff(gear) != 0)
     assert events >= 8 and gear.max() >= 5                   # 4 upshifts, out and in
-    counts = stepper.step_counts(ctl)
     assert counts['rejected'] <= 4 * events, counts
 
 
@@ -247,23 +254,13 @@ def test_a_car_held_at_the_edge_of_the_hold_takes_long_steps():
     run does. Such a flicker is no event (stepper.REST_BAND): the 3 s take a few hundred
     kernel steps, not 3,000 fine ones (3,057 before), and the car stays at rest as in the
     fixed 1 kHz run."""
-    from vehicle_longdyn.physics import kernel as K
-    from vehicle_longdyn.physics import stepper
-    from vehicle_longdyn.physics.model import initial_state, pack
     cfg = _config('fastsim_fusion')
     cycle = constant_inputs(3.0, throttle=0.1, gear=1)
     fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
-    p, tab = pack(cfg)
-    s = initial_state(p, tab)
-    out = np.zeros((K.N_OUT, 301))            # channel-major (kernel.record)
-    ctl = stepper.control_memory(100)
-    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
-                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
-                       3000, 10, 100, out)
-    assert rows == fixed.time_s.size
+    out, counts = _stepped(cfg, cycle)
+    assert out.shape[1] == fixed.time_s.size
     assert np.abs(fixed.speed_m_per_s).max() < 1e-9          # held at rest
-    assert np.abs(out[1, :rows]).max() < 1e-9
-    counts = stepper.step_counts(ctl)
+    assert np.abs(out[1]).max() < 1e-9
     assert sum(counts.values()) <= 600 and counts['macro'] > 0, counts
     # a real launch from rest is still an event located to the fine step: at 20 % throttle
     # the car moves off, the refined run within 0.1 mm/s of the fixed one

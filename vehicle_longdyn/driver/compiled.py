@@ -104,32 +104,6 @@ def interp_at(x, xp, fp):
     return _interp_on(x, lo, n, xp[lo], xp[lo + 1] if lo + 1 < n else xp[lo], fp)
 
 
-@jit
-def interp_grid(x, xp, fp):
-    """:func:`interp_at` (``np.interp`` of one point, to the bit) on an increasing grid made
-    by ``np.linspace`` (the driver's speed grids): the interval read off the grid's spacing,
-    then moved to the last ``j`` with ``xp[j] <= x`` against ``xp`` itself (a step or two at
-    most; any sorted ``xp`` gives numpy's number, an uneven one only more slowly), instead of
-    a bisection of 7-8 unpredictable steps."""
-    n = xp.shape[0]
-    if n == 1:
-        return fp[0]
-    if math.isnan(x):
-        return x
-    if x > xp[n - 1]:
-        return fp[n - 1]
-    if x < xp[0]:
-        return fp[0]
-    span = xp[n - 1] - xp[0]
-    j = int((x - xp[0]) / span * (n - 1)) if span > 0.0 else 0
-    j = min(max(j, 0), n - 1)
-    while j > 0 and xp[j] > x:
-        j -= 1
-    while j + 1 < n and xp[j + 1] <= x:
-        j += 1
-    return _interp_on(x, j, n, xp[j], xp[j + 1] if j + 1 < n else xp[j], fp)
-
-
 @jit_inline
 def interp_from(x, j, xp, fp, slopes):
     """``np.interp(x, xp, fp)`` of one of many points ``x`` visited in non-decreasing order,
@@ -234,7 +208,7 @@ def wot_force(d, ratios, eta, w_grid, wot, gear, v):
     if w_kin >= d[W_MAX]:
         return 0.0
     w = max(w_kin, d[W_LAUNCH])
-    t = interp_grid(w, w_grid, wot)
+    t = interp_at(w, w_grid, wot)
     return eta[gear - 1] * ratios[gear - 1] * t / d[R]
 
 
@@ -346,7 +320,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
     g_model = engaged if engaged > 0 else gear_cmd
     if not manual:
         g_model = max(engaged, 1)
-    road_n = interp_grid(v, v_grid, road) + d[GRADE_FORCE] * (1.0 if v > 0 else 0.0)
+    road_n = interp_at(v, v_grid, road) + d[GRADE_FORCE] * (1.0 if v > 0 else 0.0)
     force = m_eq(d, ratios, g_model) * a_cmd + road_n
     # the gear is chosen for what the trace asks (feedforward), not for transient
     # errors; a sustained full throttle (the error does not close) kicks down
@@ -364,7 +338,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
             v_max = max(v_max, refs[REF_LOOK + i])
         a_look = a_max / 0.5 if n_look > 1 else 0.0
         force_ahead = m_eq(d, ratios, gear_cmd + 1 if gear_cmd < n_gears else gear_cmd) \
-            * a_look + interp_grid(v_max, v_grid, road)
+            * a_look + interp_at(v_max, v_grid, road)
         new_gear = choose_gear(d, ratios, eta, w_grid, wot, gear_cmd, v, force_gear, braking,
                                cs[CS_SINCE_SHIFT], force_ahead)
         if new_gear != gear_cmd:

@@ -169,11 +169,9 @@ def _switched(c, s):
 
 @jit
 def _smooth(p, c, s):
-    """True if the macro step from checkpoint ``c`` to ``s`` switched nothing and the tyres
-    stayed near-linear (module doc). The caller starts a macro step only from a checkpoint
-    that is not rough."""
-    if _switched(c, s):
-        return False
+    """True if the tyres stayed near-linear over the macro step from checkpoint ``c`` to
+    ``s`` (module doc). The caller has found that the step switched nothing
+    (:func:`_switched`) and starts a macro step only from a checkpoint that is not rough."""
     if abs(s[ST.SLIPF] - c[ST.SLIPF]) > SLIP_STEP \
             or abs(s[ST.SLIPR] - c[ST.SLIPR]) > SLIP_STEP:
         return False
