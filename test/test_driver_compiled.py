@@ -182,6 +182,70 @@ def test_source_tables_are_source_torque_of_every_cell_to_the_bit(name):
     assert np.ptp(drv.torque_table) > 10.0                 # a real map, not a constant
 
 
+def _config(name):
+    import json
+    import pathlib
+    if name in ('fusion', 'zoe'):
+        data = pathlib.Path(__file__).parent / 'data' / f'fastsim_{name}.json'
+        return vl.config_from_flat(json.loads(data.read_text()))
+    return vl.load_config(name)
+
+
+def _filled(p, tab, w_grid):
+    """The source tables filled afresh (no cache)."""
+    torque = np.empty((w_grid.size, C.THROTTLE_GRID.size))
+    wot = np.empty(w_grid.size)
+    C.fill_source_tables(p, tab, w_grid, C.THROTTLE_GRID, torque, wot,
+                         np.empty(C.THROTTLE_GRID.size))
+    return torque, wot
+
+
+@pytest.mark.parametrize('name', ['sedan', 'diesel_van', 'ev', 'textbook_ctp', 'fusion', 'zoe'])
+def test_source_tables_read_no_slot_outside_their_cache_key(name):
+    """The source tables are cached by the bits of the source's own slots, the packed tables
+    and the grid: every other packed parameter changed (each alone), the tables filled
+    afresh are the same to the bit; the source's own slots are those of its groups."""
+    from vehicle_longdyn.physics.layout import PARAMS
+    from vehicle_longdyn.physics.model import pack
+    config = _config(name)
+    p, tab = pack(config)
+    w_grid = Driver(config).w_grid
+    torque, wot = _filled(p, tab, w_grid)
+    own = set(C.source_slots().tolist())
+    assert {PARAMS.names[i].split('.')[0] for i in own} == set(C.SOURCE_SLOT_OWNERS)
+    others = [i for i in range(p.size) if i not in own]
+    assert len(others) > 50
+    for i in others:
+        q = p.copy()
+        q[i] = p[i] * 1.37 + 0.11
+        got_torque, got_wot = _filled(q, tab, w_grid)
+        assert np.array_equal(got_torque, torque, equal_nan=True), PARAMS.names[i]
+        assert np.array_equal(got_wot, wot, equal_nan=True), PARAMS.names[i]
+
+
+def test_cached_source_tables_follow_the_engine_and_are_each_driver_s_own():
+    """Another mass: the same tables (a cache hit), equal to a fresh fill, in arrays of its
+    own (writing one driver's table changes no other's); another engine friction: other
+    tables, again equal to a fresh fill."""
+    from vehicle_longdyn.physics.model import pack
+    base = vl.load_config('sedan')
+    heavier = vl.config_from_flat({'vehicle.mass': base.vehicle.mass_kg * 1.01}, base)
+    stronger = vl.config_from_flat(
+        {'engine.friction_k0': base.engine.friction_k0_nm * 0.5}, base)
+    tables = []
+    for config in (base, heavier, stronger):
+        drv = Driver(config)
+        p, tab = pack(config)
+        torque, wot = _filled(p, tab, drv.w_grid)
+        _bits_equal(drv.torque_table, torque)
+        _bits_equal(drv.wot_table, wot)
+        tables.append(drv.torque_table)
+    assert tables[0] is not tables[1] and np.array_equal(tables[0], tables[1])
+    tables[1][:] = 0.0
+    _bits_equal(Driver(base).torque_table, tables[0])
+    assert not np.array_equal(tables[2], tables[0])
+
+
 def test_road_table_is_the_road_load_at_each_speed():
     """The road-load table against the road load by hand: F0 + F1 v + F2 v^2 in still air
     on a flat road (road_load.mode coefficients)."""

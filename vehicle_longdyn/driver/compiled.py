@@ -14,7 +14,9 @@ without reference counting; :func:`drive_loop` allocates its scratch arrays once
 (:func:`~vehicle_longdyn.physics.layout.jit_alloc`).
 """
 
+import functools
 import math
+import threading
 
 import numpy as np
 
@@ -22,7 +24,7 @@ from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import road_load
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc, jit_inline
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc, jit_inline, PARAMS
 from vehicle_longdyn.physics.sources import (common, ELECTRIC_ID, full_load_torque, ice,
                                              source_torque)
 
@@ -111,7 +113,8 @@ def interp_from(x, j, xp, fp, slopes):
     (0 for the first), walked forwards instead of searched; ``slopes`` are numpy's
     interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
     precomputes for many points. The same number as ``np.interp`` to the bit: its interval
-    (the last with ``xp[j] <= x``), its formula and its special cases (ends, NaN)."""
+    (the last with ``xp[j] <= x``), its formula and its special cases (ends, NaN).
+    :func:`interp_walk` does it for an array of points."""
     n = xp.shape[0]
     if n == 1 or not xp[0] <= x <= xp[n - 1]:        # outside, or NaN
         return interp_at(x, xp, fp), j
@@ -119,14 +122,66 @@ def interp_from(x, j, xp, fp, slopes):
         j = 0
     while j + 1 < n and xp[j + 1] <= x:
         j += 1
-    if j == n - 1 or xp[j] == x:
+    if j == n - 1:
         return fp[j], j
-    res = slopes[j] * (x - xp[j]) + fp[j]
+    return _sloped(x, xp[j], xp[j + 1], fp[j], fp[j + 1], slopes[j]), j
+
+
+@jit_inline
+def _sloped(x, x0, x1, f0, f1, slope):
+    """numpy's interpolation on the interval ``x0 <= x < x1`` with numpy's ``slope`` of it:
+    ``f0`` at ``x0``, its NaN fall-backs included (:func:`interp_from`, :func:`interp_walk`)."""
+    if x == x0:
+        return f0
+    res = slope * (x - x0) + f0
     if math.isnan(res):
-        res = slopes[j] * (x - xp[j + 1]) + fp[j + 1]
-        if math.isnan(res) and fp[j] == fp[j + 1]:
-            res = fp[j]
-    return res, j
+        res = slope * (x - x1) + f1
+        if math.isnan(res) and f0 == f1:
+            res = f0
+    return res
+
+
+@jit
+def interp_walk(x, xp, fp, slopes, out):
+    """``out[:] = np.interp(x, xp, fp)`` for points ``x`` in non-decreasing order (any order
+    gives the same numbers, slower) and non-decreasing ``xp``; ``slopes`` are numpy's
+    interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
+    precomputes for many points; ``out`` may be ``x``. The same numbers as ``np.interp`` to
+    the bit: its interval (the last ``j`` with ``xp[j] <= x``), its formula and its special
+    cases (ends, NaN). The interval is walked forwards from the last point's, and the points
+    of one interval are taken in one tight loop (2.5x a walk per point on a 10 Hz trace of a
+    1 Hz cycle)."""
+    n = xp.shape[0]
+    m = x.shape[0]
+    j = 0
+    i = 0
+    while i < m:
+        xi = x[i]
+        if n == 1 or not xp[0] <= xi <= xp[n - 1]:        # outside, or NaN
+            out[i] = interp_at(xi, xp, fp)
+            i += 1
+            continue
+        if xp[j] > xi:          # (an earlier point than the last: search from the start)
+            j = 0
+        while j + 1 < n and xp[j + 1] <= xi:
+            j += 1
+        if j == n - 1:
+            out[i] = fp[j]
+            i += 1
+            continue
+        x0 = xp[j]
+        x1 = xp[j + 1]
+        f0 = fp[j]
+        f1 = fp[j + 1]
+        slope = slopes[j]
+        while True:             # the points on [x0, x1): interval j
+            out[i] = _sloped(xi, x0, x1, f0, f1, slope)
+            i += 1
+            if i == m:
+                break
+            xi = x[i]
+            if not x0 <= xi < x1:
+                break
 
 
 @jit
@@ -452,7 +507,8 @@ def fill_ref_rows(d, tt, vt, slopes, out, at):
     each (:func:`interp_from`, numpy's precomputed ``slopes``); each column's interval
     (``at``, scratch) is walked forwards, its times increasing. Without a preview
     (``d[PREVIEW]`` 0) the preview's column is the current target's: ``t + 0 + t0`` is
-    ``t + t0`` to the bit, the sample is copied."""
+    ``t + t0`` to the bit (``t = k dt >= +0``), the sample is copied; so is the look-ahead's
+    first column (``t + 0 * 0.5 + t0``)."""
     t0 = tt[0]
     dtc = d[DT_CTRL]
     same_pre0 = d[PREVIEW] == 0.0
@@ -470,6 +526,9 @@ def fill_ref_rows(d, tt, vt, slopes, out, at):
                 x = t + d[PREVIEW] + t0
             elif c == REF_PRE1:
                 x = t + d[PREVIEW] + dtc + t0
+            elif c == REF_LOOK:
+                out[k, c] = out[k, REF_NOW]
+                continue
             else:
                 x = t + (c - REF_LOOK) * 0.5 + t0
             out[k, c], at[c] = interp_from(x, at[c], tt, vt, slopes)
@@ -518,15 +577,55 @@ def pack_driver(config, params, p, tab):
     d[HEADROOM] = DOWNSHIFT_HEADROOM
     d[KICKDOWN_S] = KICKDOWN_WOT_S
     w_grid = np.linspace(0.0, w_max, N_SPEEDS)
-    torque = np.empty((N_SPEEDS, THROTTLE_GRID.size))
-    wot = np.empty(N_SPEEDS)
-    fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot, np.empty(THROTTLE_GRID.size))
-    d[MONOTONE] = 1.0 if table_is_monotone(torque) else 0.0
+    torque, wot, monotone = source_tables(p, tab, w_grid)
+    d[MONOTONE] = 1.0 if monotone else 0.0
     v_top = w_max * veh.wheel_radius_m / min(ratios.min(), 1e9) * 1.05 + 1.0
     v_grid = np.linspace(0.0, v_top, N_ROAD)
     road = np.empty(N_ROAD)
     fill_road_table(p, v_grid, road)
     return d, ratios, eta, w_grid, torque, wot, v_grid, road
+
+
+#: the parameter groups whose slots the source's torque reads (:func:`source_tables`)
+SOURCE_SLOT_OWNERS = ('source', 'engine', 'motor')
+#: source tables by their inputs' bits (:func:`source_tables`), the last few kept
+_SOURCE_TABLES = {}
+_SOURCE_TABLES_KEPT = 8
+_SOURCE_TABLES_LOCK = threading.Lock()
+
+
+@functools.lru_cache(maxsize=1)
+def source_slots() -> np.ndarray:
+    """The indices of the packed parameters of :data:`SOURCE_SLOT_OWNERS` (the layout is
+    complete once the components are imported, as they are here through the kernel)."""
+    return np.array([i for i, name in enumerate(PARAMS.names)
+                     if name.split('.', 1)[0] in SOURCE_SLOT_OWNERS], dtype=np.int64)
+
+
+def source_tables(p, tab, w_grid):
+    """``(torque, wot, monotone)``: :func:`fill_source_tables` on ``w_grid`` x
+    :data:`THROTTLE_GRID` and :func:`table_is_monotone` of its torque table.
+
+    The tables are a function of the source's own parameter slots (:func:`source_slots`),
+    the packed tables ``tab`` and the speed grid only (tested: no other slot moves a cell),
+    so they are computed once per distinct bits of those and copied from then on (a run of
+    the same vehicle with another mass, 72 -> 8 us on FASTSim's Fusion); each call gets its
+    own arrays."""
+    key = (p[source_slots()].tobytes(), tab.tobytes(), w_grid.tobytes(),
+           THROTTLE_GRID.tobytes())
+    with _SOURCE_TABLES_LOCK:
+        known = _SOURCE_TABLES.get(key)
+    if known is None:
+        torque = np.empty((w_grid.size, THROTTLE_GRID.size))
+        wot = np.empty(w_grid.size)
+        fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot,
+                           np.empty(THROTTLE_GRID.size))
+        known = (torque, wot, table_is_monotone(torque))
+        with _SOURCE_TABLES_LOCK:
+            while len(_SOURCE_TABLES) >= _SOURCE_TABLES_KEPT:
+                _SOURCE_TABLES.pop(next(iter(_SOURCE_TABLES)))
+            _SOURCE_TABLES[key] = known
+    return known[0].copy(), known[1].copy(), known[2]
 
 
 @jit

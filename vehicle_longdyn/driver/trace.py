@@ -22,9 +22,9 @@ from typing import Tuple
 
 import numpy as np
 
-from vehicle_longdyn.driver.compiled import interp_from
+from vehicle_longdyn.driver.compiled import interp_walk
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
-from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.layout import jit, jit_inline
 
 WLTP_SPEED_TOL_M_PER_S = 2.0 * KM_PER_H_TO_M_PER_S
 WLTP_TIME_TOL_S = 1.0
@@ -103,35 +103,56 @@ def _widen_by_knots(tt, vt, t, tol, lo, hi, queue_lo, queue_hi):
     One pass: the windows slide forwards, so the knots inside are a range whose two ends only
     advance (entering at ``t + tol``, leaving at ``t - tol``), and its extremes are the heads
     of two monotonic queues (``queue_lo`` / ``queue_hi``, scratch of the knots' count): every
-    knot enters and leaves each queue once, whatever a window holds.
+    knot enters and leaves each queue once, whatever a window holds (:func:`_slide`).
     """
-    n = tt.shape[0]
-    first = 0            # first knot strictly after t - tol
-    end = 0              # first knot at or after t + tol
-    h_lo = e_lo = h_hi = e_hi = 0
+    first = end = h_lo = e_lo = h_hi = e_hi = 0
+    w_lo = w_hi = 0.0
     for i in range(t.shape[0]):
-        b = t[i] + tol
-        while end < n and tt[end] < b:
-            x = vt[end]
-            while e_lo > h_lo and vt[queue_lo[e_lo - 1]] >= x:
-                e_lo -= 1
-            queue_lo[e_lo] = end
-            e_lo += 1
-            while e_hi > h_hi and vt[queue_hi[e_hi - 1]] <= x:
-                e_hi -= 1
-            queue_hi[e_hi] = end
-            e_hi += 1
-            end += 1
-        a = t[i] - tol
-        while first < n and tt[first] <= a:
-            first += 1
+        lo[i], hi[i], first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi = _slide(
+            tt, vt, t[i], tol, lo[i], hi[i], queue_lo, queue_hi, first, end, h_lo, e_lo, h_hi,
+            e_hi, w_lo, w_hi)
+
+
+@jit_inline
+def _slide(tt, vt, x, tol, lo, hi, queue_lo, queue_hi, first, end, h_lo, e_lo, h_hi, e_hi,
+           w_lo, w_hi):
+    """One window of :func:`_widen_by_knots`: the window of ``x`` (not before the last one's)
+    slid forwards, ``lo`` / ``hi`` widened by its knots. The state of the slide, returned
+    after ``lo`` and ``hi`` and passed on to the next window (all 0 for the first):
+    ``first`` the first knot strictly after ``x - tol``, ``end`` the first at or after
+    ``x + tol``, each queue's head and end, and the least and greatest knot of the window
+    (the queues' heads, read again only when a knot entered or left)."""
+    n = tt.shape[0]
+    b = x + tol
+    moved = False
+    while end < n and tt[end] < b:
+        v = vt[end]
+        while e_lo > h_lo and vt[queue_lo[e_lo - 1]] >= v:
+            e_lo -= 1
+        queue_lo[e_lo] = end
+        e_lo += 1
+        while e_hi > h_hi and vt[queue_hi[e_hi - 1]] <= v:
+            e_hi -= 1
+        queue_hi[e_hi] = end
+        e_hi += 1
+        end += 1
+        moved = True
+    a = x - tol
+    while first < n and tt[first] <= a:
+        first += 1
+        moved = True
+    if moved:
         while h_lo < e_lo and queue_lo[h_lo] < first:
             h_lo += 1
         while h_hi < e_hi and queue_hi[h_hi] < first:
             h_hi += 1
-        if h_lo < e_lo and b == b:         # (a NaN time has no window)
-            lo[i] = min(lo[i], vt[queue_lo[h_lo]])
-            hi[i] = max(hi[i], vt[queue_hi[h_hi]])
+        if h_lo < e_lo:
+            w_lo = vt[queue_lo[h_lo]]
+            w_hi = vt[queue_hi[h_hi]]
+    if h_lo < e_lo and b == b:         # (a NaN time has no window)
+        lo = min(lo, w_lo)
+        hi = max(hi, w_hi)
+    return lo, hi, first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi
 
 
 def _envelope(tt, vt, t, time_tol_s):
@@ -201,34 +222,39 @@ def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_t
 
 
 @jit
-def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, lo, hi, queue_lo,
+def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, va, vb, queue_lo,
           queue_hi):
     """:func:`trace_report`'s numbers of checked arrays in compiled passes (the same to the
-    bit as the numpy expressions it replaces): per actual sample the target (``np.interp``),
-    the error ``v - target``, the envelope (:func:`_envelope`'s ends of each window,
-    :func:`_widen_by_knots`) widened by ``speed_tol`` into ``lo`` / ``hi``, and the signed
-    excess beyond it (0 inside). Returns the first sample of the largest ``|error|`` and the
-    count of samples outside the band."""
-    j = ja = jb = 0
-    for i in range(t.shape[0]):
-        x, j = interp_from(t[i], j, tt, vt, slopes)
-        target[i] = x
-        err[i] = v[i] - x
-        va, ja = interp_from(t[i] - time_tol, ja, tt, vt, slopes)
-        vb, jb = interp_from(t[i] + time_tol, jb, tt, vt, slopes)
-        lo[i] = min(va, vb)
-        hi[i] = max(va, vb)
-    _widen_by_knots(tt, vt, t, time_tol, lo, hi, queue_lo, queue_hi)
+    bit as the numpy expressions it replaces): per actual sample the target (``np.interp``,
+    :func:`interp_walk`), the error ``v - target``, the envelope (:func:`_envelope`'s ends of
+    the window into ``va`` / ``vb``, widened by its knots as :func:`_widen_by_knots` does,
+    :func:`_slide`) widened by ``speed_tol``, and the signed excess beyond it (0 inside).
+    Returns the first sample of the largest ``|error|`` and the count of samples outside the
+    band."""
+    m = t.shape[0]
+    interp_walk(t, tt, vt, slopes, target)
+    for i in range(m):
+        va[i] = t[i] - time_tol
+        vb[i] = t[i] + time_tol
+    interp_walk(va, tt, vt, slopes, va)
+    interp_walk(vb, tt, vt, slopes, vb)
+    first = end = h_lo = e_lo = h_hi = e_hi = 0
+    w_lo = w_hi = 0.0
     worst = -1.0
     k = 0
     n_bad = 0
-    for i in range(t.shape[0]):
-        a = abs(err[i])
+    for i in range(m):
+        e = v[i] - target[i]
+        err[i] = e
+        lo, hi, first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi = _slide(
+            tt, vt, t[i], time_tol, min(va[i], vb[i]), max(va[i], vb[i]), queue_lo, queue_hi,
+            first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi)
+        a = abs(e)
         if a > worst:
             worst = a
             k = i
-        up = hi[i] + speed_tol
-        down = lo[i] - speed_tol
+        up = hi + speed_tol
+        down = lo - speed_tol
         if v[i] > up:
             excess[i] = v[i] - up
         elif v[i] < down:
@@ -243,11 +269,11 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, lo, hi
 def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s):
     """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`)."""
     m = t.shape[0]
-    target, err, excess, lo, hi = np.empty((5, m))
+    target, err, excess, va, vb = np.empty((5, m))
     queues = np.empty((2, tt.size), dtype=np.int64)
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
     k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),
-                     target, err, excess, lo, hi, queues[0], queues[1])
+                     target, err, excess, va, vb, queues[0], queues[1])
     return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else ()
 
 
