@@ -249,7 +249,10 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
     """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``)
     into the channel-major ``out``: its dense output inside (:data:`HELD_CHANNELS` at the
     end's values, the others linear), the state at its end; ``ends`` is scratch of two
-    samples (``(N_OUT, 2)``). Channel by channel: each writes a contiguous run.
+    samples (``(N_OUT, 2)``). Row by row, every channel of a row before the next: the
+    fraction of the step a row lies at is divided out once per row, not once per row and
+    linear channel (the same quotient, the same bits); channel by channel, each channel a
+    contiguous run, took 1.0 ms more on Fusion UDDS (rows 4.21 -> 3.15 ms, session 7).
 
     The rows are written here, as the steps go. Measured slower on Fusion UDDS (session 6,
     A/B in alternating processes): through a small staging block copied out every 128 rows
@@ -265,22 +268,16 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
             K.record(p, c, dt, ends, 0)
             K.record(p, s, dt, ends, 1)
             stop = n_rows + inside
-            for col in LINEAR_CHANNELS:
-                a = ends[col, 0]
-                b = ends[col, 1]
-                jj = j
-                for r in range(n_rows, stop):
-                    out[col, r] = a + ((jj - done) / m) * (b - a)
-                    jj += out_every
-            for col in HELD_CHANNELS:
-                b = ends[col, 1]
-                for r in range(n_rows, stop):
-                    out[col, r] = b
             g = ends[6, 0]
             jj = j
             for r in range(n_rows, stop):
+                f = (jj - done) / m
                 out[0, r] = float(jj) * dt
                 out[6, r] = g
+                for col in LINEAR_CHANNELS:
+                    out[col, r] = ends[col, 0] + f * (ends[col, 1] - ends[col, 0])
+                for col in HELD_CHANNELS:
+                    out[col, r] = ends[col, 1]
                 jj += out_every
             n_rows = stop
     if end % out_every == 0 and n_rows < out.shape[1]:
