@@ -230,6 +230,31 @@ def _stepped(cfg, cycle):
     return out[:, :rows], stepper.step_counts(ctl)
 
 
+def test_a_pedal_change_is_not_rejected_for_its_own_force_step(sedan):
+    """Rigid tyres (the force follows the pedal at once), top gear at 25 m/s: a light brake for
+    1 s, then 50 % throttle. The first step after each pedal change has an error estimate
+    (half the step times the change of the mean acceleration from the step before, under the
+    old pedal) of up to 0.5 x 0.1 s x ~1 m/s^2, five times stepper.SPEED_TOL_ACCEPT: it counts
+    the pedal change itself, which the zero-order hold puts at the step's start exactly. Such
+    a step is not rejected (4 rejected steps before), and the rows stay within the first-order
+    error of 100 ms steps of the fixed 1 kHz run (test_long_steps_converge...)."""
+    cfg = vl.config_from_flat({'tyre.model': 'rigid', 'initial.speed': 25.0,
+                               'initial.gear': 5}, base=sedan)
+    cycle = vl.PedalCycle(time_s=[0.0, 1.0, 3.0], throttle=[0.0, 0.5, 0.5], brake=[0.05, 0.0, 0.0],
+                       gear=[5, 5, 5], road_grade=[0.0, 0.0, 0.0])
+    fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
+    out, counts = _stepped(cfg, cycle)
+    assert np.all(fixed.gear == 5)
+    # the pedal change moves the car: about -0.5 m/s^2 braked, +0.5 m/s^2 after
+    accel = fixed.acceleration_m_per_s2
+    assert accel[50] < -0.3 and accel[150] > 0.3
+    assert counts['rejected'] == 0 and counts['fine'] == 0, counts
+    assert counts['macro'] <= 40, counts
+    assert out.shape[1] == fixed.time_s.size
+    assert np.abs(out[1] - fixed.speed_m_per_s).max() < 1.5e-3
+    assert np.abs(out[7] - fixed.distance_m).max() < 2e-3
+
+
 def test_an_event_is_located_by_bisection(sedan):
     """FASTSim's Fusion (automatic box) at a held 35 % throttle from rest for 40 s: four
     upshifts, each a threshold crossing and an engagement. A step that switched something

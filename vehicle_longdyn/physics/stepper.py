@@ -17,7 +17,13 @@ whenever the count is a multiple of ``out_every``, exactly as
   nothing the gear logic would switch at the next step (:func:`_pending`: a gear threshold
   or the launch speed crossed), and the local error estimate of the speed (half the step
   times the change of the acceleration over it) at most ``SPEED_TOL_ACCEPT`` (the next step
-  is sized for ``SPEED_TOL``).
+  is sized for ``SPEED_TOL``). The estimate of a step from the start of the interval (the
+  inputs have just changed) is not a ground for rejecting it: it compares the step's mean
+  acceleration with the previous step's under the old inputs, so it counts the pedal
+  change itself, a force step the tyres follow within their relaxation time and the long
+  implicit step takes at its impulse (Fusion UDDS: the steps rejected so had an estimate of
+  1.8e-2 m/s, median, against a true local error of 3.5e-5 m/s, the same interval in fine
+  steps from the same checkpoint); it still sizes the next step.
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step (a step that switched something bounds the
   event under these inputs, and the steps after it halve what is left up to the bound; a
@@ -305,6 +311,7 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
     # the step just before a predicted event (_crossing): the steps go there first, then
     # through the few steps up to the bound placed just after it
     near = -1
+    start = int(s[ST.NSTEP])
     while left > 0:
         done = int(s[ST.NSTEP])
         m = min(int(ctl[CTL_TRY]), left)
@@ -322,7 +329,9 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
             event = _switched(work, s) or _pending(p, tab, s, gear_cmd)
             smooth = not event and _smooth(p, work, s)
             err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
-            if smooth and err <= SPEED_TOL_ACCEPT:
+            # a step from the interval's start is not rejected for its estimate (it counts
+            # the change of the inputs: module doc); the estimate still sizes the next step
+            if smooth and (err <= SPEED_TOL_ACCEPT or done == start):
                 n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
                 left -= m
                 ctl[CTL_MACRO] += 1.0
