@@ -240,8 +240,8 @@ def test_a_pedal_change_is_not_rejected_for_its_own_force_step(sedan):
     error of 100 ms steps of the fixed 1 kHz run (test_long_steps_converge...)."""
     cfg = vl.config_from_flat({'tyre.model': 'rigid', 'initial.speed': 25.0,
                                'initial.gear': 5}, base=sedan)
-    cycle = vl.PedalCycle(time_s=[0.0, 1.0, 3.0], throttle=[0.0, 0.5, 0.5], brake=[0.05, 0.0, 0.0],
-                       gear=[5, 5, 5], road_grade=[0.0, 0.0, 0.0])
+    cycle = vl.PedalCycle(time_s=[0.0, 1.0, 3.0], throttle=[0.0, 0.5, 0.5],
+                          brake=[0.05, 0.0, 0.0], gear=[5, 5, 5], road_grade=[0.0, 0.0, 0.0])
     fixed = simulate(cfg, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
     out, counts = _stepped(cfg, cycle)
     assert np.all(fixed.gear == 5)
