@@ -485,8 +485,10 @@ def speed_cycle_ok(tt, vt):
 
 
 def ref_rows(d, tt, vt, n_rows):
-    """The target samples of every control period (:func:`control`'s ``refs``, one row per
-    period, ``n_rows`` rows, pedal time 0 = the cycle's first sample): ``np.interp`` of the
+    """The target samples of every control period, the control instants and the target at
+    each: ``(refs, times, target)``; ``refs`` holds :func:`control`'s ``refs`` of each
+    period, one row per period, ``n_rows`` rows, pedal time 0 = the cycle's first sample,
+    ``target`` its ``REF_NOW`` column (contiguous): ``np.interp`` of the
     cycle at each time formed as the per-period
     :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same numbers to
     the bit), in one compiled pass (:func:`fill_ref_rows`). Only the samples the control law
@@ -494,15 +496,18 @@ def ref_rows(d, tt, vt, n_rows):
     ``REF_LOOK``."""
     n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
     out = np.empty((n_rows, REF_LOOK + n_look))
+    times, target = np.empty(n_rows), np.empty(n_rows)
     # numpy's interpolation slopes, as np.interp computes them for many points
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
-    fill_ref_rows(d, tt, vt, slopes, out, np.zeros(out.shape[1], dtype=np.int64))
-    return out
+    fill_ref_rows(d, tt, vt, slopes, out, np.zeros(out.shape[1], dtype=np.int64), times, target)
+    return out, times, target
 
 
 @jit
-def fill_ref_rows(d, tt, vt, slopes, out, at):
-    """:func:`ref_rows` into ``out``: the sample times ``k dt + offset + t0`` of each column
+def fill_ref_rows(d, tt, vt, slopes, out, at, times, target):
+    """:func:`ref_rows` into ``out``, the control instants into ``times`` (``k dt``, as
+    ``np.arange(n) * dt`` forms them) and the current target (``out[:, REF_NOW]``) into
+    ``target``: the sample times ``k dt + offset + t0`` of each column
     (formed as numpy forms ``np.arange(n) * dt + offset + t0``) and ``np.interp``'s number for
     each (:func:`interp_from`, numpy's precomputed ``slopes``); each column's interval
     (``at``, scratch) is walked forwards, its times increasing. Without a preview
@@ -514,6 +519,7 @@ def fill_ref_rows(d, tt, vt, slopes, out, at):
     same_pre0 = d[PREVIEW] == 0.0
     for k in range(out.shape[0]):
         t = float(k) * dtc
+        times[k] = t
         for c in range(out.shape[1]):
             if c == REF_NOW:
                 x = t + t0
@@ -532,6 +538,7 @@ def fill_ref_rows(d, tt, vt, slopes, out, at):
             else:
                 x = t + (c - REF_LOOK) * 0.5 + t0
             out[k, c], at[c] = interp_from(x, at[c], tt, vt, slopes)
+        target[k] = out[k, REF_NOW]
 
 
 def pack_driver(config, params, p, tab):

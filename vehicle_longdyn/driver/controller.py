@@ -347,26 +347,26 @@ class Driver:
         cs = np.array([start.integral, 1.0 if start.braking else 0.0, start.gear_cmd,
                        start.since_shift_s, start.wot_s])
         n = n_ctrl + 1
-        thr, brk = np.zeros(n), np.zeros(n)
-        gears, g_eng = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        speed, w_eng = np.zeros(n), np.zeros(n)
+        # every sample written by the loop (the last pedals after it): no zeroing pass
+        thr, brk = np.empty(n), np.empty(n)
+        gears, g_eng = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        speed, w_eng = np.empty(n), np.empty(n)
         # channel-major (kernel.record), every row handed out is written (out[:, :rows]): no
         # zeroing pass over ~23 MB for UDDS
         out = np.empty((K.N_OUT, n_ctrl * per // every + 1 if every else 1))
         ctl = stepper.control_memory(coarse)
-        refs = C.ref_rows(self._d, tt, vt, n)      # (the last row: the target at the end)
+        # (the last row: the target at the end; the control instants np.arange(n) * dt_ctrl;
+        # the target np.interp(times + tt[0], tt, vt), to the bit)
+        refs, times, target = C.ref_rows(self._d, tt, vt, n)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
                             C.THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
                             w_eng, g_eng, ctl)
-        times = np.arange(n) * dt_ctrl
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(n, grade))
-        t0 = tt[0]
-        target = refs[:, C.REF_NOW].copy()        # np.interp(times + t0, tt, vt), to the bit
-        report = trace_report(tt - t0, vt, times, speed)
+        report = trace_report(tt - tt[0], vt, times, speed)
         energy = energy_terms(self._p, s, stored0)
         result = result_from_rows(out[:, :rows], rate, energy, every) if every else None
         return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,

@@ -222,17 +222,19 @@ def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_t
 
 
 @jit
-def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, va, vb, queue_lo,
-          queue_hi):
+def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, queue_lo, queue_hi):
     """:func:`trace_report`'s numbers of checked arrays in compiled passes (the same to the
     bit as the numpy expressions it replaces): per actual sample the target (``np.interp``,
     :func:`interp_walk`), the error ``v - target``, the envelope (:func:`_envelope`'s ends of
-    the window into ``va`` / ``vb``, widened by its knots as :func:`_widen_by_knots` does,
-    :func:`_slide`) widened by ``speed_tol``, and the signed excess beyond it (0 inside).
-    Returns the first sample of the largest ``|error|`` and the count of samples outside the
-    band."""
+    the window, widened by its knots as :func:`_widen_by_knots` does, :func:`_slide`) widened
+    by ``speed_tol``, and the signed excess beyond it (0 inside). Returns the first sample of
+    the largest ``|error|`` and the count of samples outside the band. The target at the
+    windows' ends is interpolated into ``err`` and ``excess`` first (each read before its
+    sample's own number is written there: no scratch of their own)."""
     m = t.shape[0]
     interp_walk(t, tt, vt, slopes, target)
+    va = err
+    vb = excess
     for i in range(m):
         va[i] = t[i] - time_tol
         vb[i] = t[i] + time_tol
@@ -244,10 +246,12 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, va, vb
     k = 0
     n_bad = 0
     for i in range(m):
+        a_end = va[i]
+        b_end = vb[i]
         e = v[i] - target[i]
         err[i] = e
         lo, hi, first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi = _slide(
-            tt, vt, t[i], time_tol, min(va[i], vb[i]), max(va[i], vb[i]), queue_lo, queue_hi,
+            tt, vt, t[i], time_tol, min(a_end, b_end), max(a_end, b_end), queue_lo, queue_hi,
             first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi)
         a = abs(e)
         if a > worst:
@@ -269,11 +273,11 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, va, vb
 def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s):
     """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`)."""
     m = t.shape[0]
-    target, err, excess, va, vb = np.empty((5, m))
+    target, err, excess = np.empty((3, m))
     queues = np.empty((2, tt.size), dtype=np.int64)
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
     k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),
-                     target, err, excess, va, vb, queues[0], queues[1])
+                     target, err, excess, queues[0], queues[1])
     return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else ()
 
 

@@ -11,6 +11,7 @@ These are *speed* cycles; the driver model (``cycle`` CLI) turns one into a *ped
 
 from __future__ import annotations
 
+import functools
 import os
 from typing import List, Tuple
 
@@ -26,8 +27,10 @@ SPEED_COLUMNS = ('time_s', 'speed_m_per_s')
 MAX_SPEED_M_PER_S = 150.0  # 540 km/h: anything above is a unit mistake (km/h in the file?)
 
 
+@functools.lru_cache(maxsize=1)
 def cycles_dir() -> str:
-    """The directory of the shipped speed cycles (inside the installed package)."""
+    """The directory of the shipped speed cycles (inside the installed package; found once,
+    ``drive_cycle(config, 'udds')`` asks three times per call)."""
     return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                         'data', 'cycles')
 
