@@ -30,6 +30,7 @@ from vehicle_longdyn.physics.state import W_STILL
 from vehicle_longdyn.physics.layout import jit, PARAMS, STATE
 from vehicle_longdyn.physics.motor_loss import (LOSS_MODEL_CODE, motor_loss, pack_loss_table,
                                                 torque_limits)
+from vehicle_longdyn.physics.packed_tables import exact_memo
 
 J_PER_KWH = 3.6e6
 
@@ -122,8 +123,13 @@ def pack(config, p, tab):
                                       mot.loss_kw_w_per_rad2_per_s2, mot.loss_c_w)
     p[LOSS_OFF] = len(tab)
     if mot.loss_model == 'map':
-        tab.extend(pack_loss_table(mot.efficiency_speeds_rpm, mot.efficiency_torques_nm,
-                                   mot.efficiency))
+        tab.extend(_packed_loss_table(mot.efficiency_speeds_rpm, mot.efficiency_torques_nm,
+                                      mot.efficiency))
+
+
+#: :func:`~vehicle_longdyn.physics.motor_loss.pack_loss_table`'s values, built once per
+#: distinct map (the packing of a config)
+_packed_loss_table = exact_memo(pack_loss_table)
 
 
 def init_state(p, s):

@@ -43,6 +43,7 @@ from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import electrical as EL
 from vehicle_longdyn.physics.state import W_STILL
 from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS, STATE
+from vehicle_longdyn.physics.packed_tables import exact_memo
 
 G_PER_KWH_TO_G_PER_J = 1.0 / 3.6e6
 FUEL_MODELS = ('none', 'bsfc_map', 'willans')
@@ -92,6 +93,10 @@ def pack_fuel_table(speeds_rpm, torques_nm, bsfc_g_per_kwh):
     """Flat table for :func:`bsfc_fuel_rate`: [ns, nt, speeds..., torques..., flow...]."""
     w, t, flow = fuel_flow_grid(speeds_rpm, torques_nm, bsfc_g_per_kwh)
     return np.concatenate([[len(w), len(t)], w, t, flow])
+
+
+#: :func:`pack_fuel_table`'s values, built once per distinct map (the packing of a config)
+packed_fuel_table = exact_memo(pack_fuel_table)
 
 
 @jit
@@ -224,8 +229,8 @@ def pack(config, p, tab):
     p[IDLE_G_PER_S] = eng.idle_fuel_g_per_s
     p[TABLE_OFF] = len(tab)
     if model == 'bsfc_map':
-        tab.extend(pack_fuel_table(eng.bsfc_speeds_rpm, eng.bsfc_torques_nm,
-                                   eng.bsfc_g_per_kwh))
+        tab.extend(packed_fuel_table(eng.bsfc_speeds_rpm, eng.bsfc_torques_nm,
+                                     eng.bsfc_g_per_kwh))
 
 
 @jit_inline

@@ -15,6 +15,7 @@ from vehicle_longdyn.physics.errors import fail
 from vehicle_longdyn.physics.fuel import bracket
 from vehicle_longdyn.physics.layout import jit, jit_inline, PARAMS, STATE
 from vehicle_longdyn.physics.maps import pchip_slopes
+from vehicle_longdyn.physics.packed_tables import exact_memo
 from vehicle_longdyn.physics.sources.common import IDLE, INERTIA, LAUNCH, LIMITER_START, \
     MAX_SPEED
 
@@ -84,13 +85,9 @@ def pack_curves(config, p, tab):
         p[WOT_N] = len(eng.wot_torque_poly)
         tab.extend(eng.wot_torque_poly)
     else:
-        x = np.asarray(eng.wot_speeds_rpm) * RPM_TO_RAD_PER_S
-        y = np.asarray(eng.wot_torques_nm)
         p[WOT_KIND] = 1.0
-        p[WOT_N] = len(x)
-        tab.extend(x)
-        tab.extend(y)
-        tab.extend(wot_cubic_coefficients(x, y))
+        p[WOT_N] = len(eng.wot_speeds_rpm)
+        tab.extend(packed_wot_table(eng.wot_speeds_rpm, eng.wot_torques_nm))
     p[PART_THROTTLE] = PART_THROTTLE_CODES[eng.part_throttle]
     p[MT_A], p[MT_B], p[MT_C], p[MT_D] = eng.mt_a, eng.mt_b_per_percent, eng.mt_c_rpm, eng.mt_d_rpm
     p[MT_LOG0] = math.log1p(math.exp(eng.mt_a))     # ln(1 + e^A): the closed-throttle factor
@@ -102,6 +99,18 @@ def pack_curves(config, p, tab):
     tab.extend(eng.map_torques_nm)
     p[K0] = eng.friction_k0_nm
     p[K1] = eng.friction_k1_nm_s_per_rad
+
+
+def wot_table(speeds_rpm, torques_nm):
+    """The tabulated full-load curve as packed: speeds (rad/s), torques (N m), then
+    :func:`wot_cubic_coefficients`."""
+    x = np.asarray(speeds_rpm) * RPM_TO_RAD_PER_S
+    y = np.asarray(torques_nm)
+    return np.concatenate([x, y, wot_cubic_coefficients(x, y)])
+
+
+#: :func:`wot_table`'s values, built once per distinct curve (the packing of a config)
+packed_wot_table = exact_memo(wot_table)
 
 
 def wot_cubic_coefficients(x, y):

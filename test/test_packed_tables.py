@@ -1,0 +1,99 @@
+"""The tables of a config packed once per distinct inputs (physics/packed_tables.py, issue 13).
+
+The oracle is the table builder itself, called without the memo: the memoized values must be
+its numbers to the bit, for every input the memo has seen before or not, and a config must
+pack to the same bits from a full cache and from an empty one.
+"""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+import vehicle_longdyn as vl
+from vehicle_longdyn.io.config import shipped_configs
+from vehicle_longdyn.physics import battery, components, fuel, packed_tables
+from vehicle_longdyn.physics.motor_loss import pack_loss_table
+from vehicle_longdyn.physics.sources import ice
+
+DATA = pathlib.Path(__file__).parent / 'data'
+MEMOS = (fuel.packed_fuel_table, battery._packed_loss_table, ice.packed_wot_table)
+
+
+def _config(name):
+    if name in ('fusion', 'zoe'):
+        return vl.config_from_flat(json.loads((DATA / f'fastsim_{name}.json').read_text()))
+    return vl.load_config(name)
+
+
+def _bits(values):
+    return np.asarray(values, dtype=np.float64).view(np.int64)
+
+
+@pytest.mark.parametrize('name', sorted(shipped_configs()) + ['fusion', 'zoe'])
+def test_a_config_packs_to_the_same_bits_from_a_full_and_an_empty_cache(name):
+    config = _config(name)
+    warm = [components.pack(config) for _ in range(2)]
+    for memo in MEMOS:
+        memo.cache_clear()
+    cold = components.pack(config)
+    for p, tab in warm:
+        assert np.array_equal(p.view(np.int64), cold[0].view(np.int64))
+        assert np.array_equal(tab.view(np.int64), cold[1].view(np.int64))
+    eng, mot = config.engine, config.motor
+    # each memoized table is its builder's output to the bit
+    assert np.array_equal(_bits(fuel.packed_fuel_table(
+        eng.bsfc_speeds_rpm, eng.bsfc_torques_nm, eng.bsfc_g_per_kwh)), _bits(
+        fuel.pack_fuel_table(eng.bsfc_speeds_rpm, eng.bsfc_torques_nm, eng.bsfc_g_per_kwh))) \
+        if eng.bsfc_g_per_kwh else True
+    if mot.efficiency:
+        assert np.array_equal(
+            _bits(battery._packed_loss_table(mot.efficiency_speeds_rpm,
+                                             mot.efficiency_torques_nm, mot.efficiency)),
+            _bits(pack_loss_table(mot.efficiency_speeds_rpm, mot.efficiency_torques_nm,
+                                  mot.efficiency)))
+    if eng.wot_speeds_rpm:
+        x = np.asarray(eng.wot_speeds_rpm) * ice.RPM_TO_RAD_PER_S
+        y = np.asarray(eng.wot_torques_nm)
+        want = np.concatenate([x, y, ice.wot_cubic_coefficients(x, y)])
+        assert np.array_equal(
+            _bits(ice.packed_wot_table(eng.wot_speeds_rpm, eng.wot_torques_nm)), _bits(want))
+
+
+def test_another_table_is_packed_again_and_the_last_ones_are_kept():
+    config = _config('fusion')
+    eng = config.engine
+    bsfc = list(eng.bsfc_g_per_kwh)
+    bsfc[40] *= 1.01
+    other = vl.config_from_flat({'engine.bsfc_g_per_kwh': bsfc}, config)
+    tab_a = components.pack(config)[1]
+    tab_b = components.pack(other)[1]
+    start = int(components.pack(config)[0][fuel.TABLE_OFF])
+    want = fuel.pack_fuel_table(eng.bsfc_speeds_rpm, eng.bsfc_torques_nm, bsfc)
+    assert np.array_equal(tab_b[start:start + want.size].view(np.int64), want.view(np.int64))
+    assert not np.array_equal(tab_a, tab_b)
+    for k in range(packed_tables.KEPT + 5):
+        fuel.packed_fuel_table((1000.0, 2000.0), (10.0, 20.0), (300.0 + k, 310.0, 320.0, 330.0))
+    assert fuel.packed_fuel_table.cache_size() == packed_tables.KEPT
+
+
+def test_the_memo_keys_on_the_exact_bits():
+    """-0.0 and 0.0 are other inputs; numbers of another type but the same float64 bits are
+    the same; arguments that are not tuples or lists of numbers (a scalar, an array, a
+    string in the table) run the builder unmemoized."""
+    calls = []
+
+    def signs(values):
+        calls.append(values)
+        return np.copysign(1.0, np.atleast_1d(np.asarray(values, dtype=float)))
+
+    memo = packed_tables.exact_memo(signs)
+    assert memo((0.0, 2.0)) == (1.0, 1.0)
+    assert memo((-0.0, 2.0)) == (-1.0, 1.0)
+    assert memo((0.0, 2.0)) == (1.0, 1.0) and len(calls) == 2
+    assert memo((0, 2)) == (1.0, 1.0) and len(calls) == 2       # ints: the same float64 bits
+    assert memo(3.0) == (1.0,) and memo(3.0) == (1.0,) and len(calls) == 4
+    assert memo(np.array([-0.0])) == (-1.0,) and len(calls) == 5
+    with pytest.raises(ValueError):
+        memo(('x', 1.0))
