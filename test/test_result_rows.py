@@ -15,7 +15,9 @@ import pytest
 import vehicle_longdyn as vl
 from vehicle_longdyn.io.cycles import load_speed_cycle
 from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics import vehicle as VH
 from vehicle_longdyn.physics.model import constant_inputs, initial_state, pack, result_from_rows
 
 RATE_HZ = 1000.0
@@ -104,6 +106,48 @@ def test_a_block_shorter_than_the_run_takes_its_first_rows(coarse):
     np.testing.assert_array_equal(short, full[:, :157])
     # 100 Hz samples: sample k is step 10 k
     np.testing.assert_array_equal(np.rint(full[0] * RATE_HZ), np.arange(601) * 10.0)
+
+
+@pytest.mark.parametrize('axle, clutch, gear', [
+    ('front', ST.CLUTCH_LOCKED, 3.0), ('rear', ST.CLUTCH_SLIP, 1.0), ('all', ST.CLUTCH_OPEN, 0.0)])
+def test_rows_inside_a_macro_step_hold_or_interpolate_each_channel(axle, clutch, gear):
+    """``stepper._rows_inside`` alone on a macro step of 97 fine steps from step 1,003, a row
+    every 10 steps, 5 rows written before: rows 1,010 .. 1,090 inside, then the end (1,100) on
+    the grid. Each row inside holds the end's :data:`~stepper.HELD_CHANNELS`, takes the
+    :data:`~stepper.LINEAR_CHANNELS` from the start's value to the end's at (step - 1,003) /
+    97 (numpy here, to the bit), its own time and the start's gear (0 with the clutch open);
+    the end row is the end's record. The two states hold distinct random values, so a channel
+    read from the wrong slot or the wrong end shows. A block that ends inside the step takes
+    the rows that fit and no more."""
+    p, _ = pack(vl.load_config('sedan'))
+    p[VH.DRIVEN] = VH.DRIVEN_CODES[axle]
+    rng = np.random.default_rng(13)
+    c, s = rng.uniform(-40.0, 40.0, (2, initial_state(*pack(vl.load_config('sedan'))).size))
+    c[ST.NSTEP], s[ST.NSTEP] = 1003.0, 1100.0
+    for state in (c, s):
+        state[ST.GEAR], state[ST.CLUTCH] = 3.0 if gear == 0.0 else gear, clutch
+    dt = 1.0 / RATE_HZ
+    ends = np.zeros((K.N_OUT, 2))
+    K.record(p, c, dt, ends, 0)
+    K.record(p, s, dt, ends, 1)
+    steps = np.arange(1010, 1100, 10)
+    frac = (steps - 1003) / 97
+    out = np.full((K.N_OUT, 20), np.nan)
+    assert stepper._rows_inside(p, c, s, dt, 1003, 97, 10, out, 5) == 15
+    inside = out[:, 5:14]
+    for ch in stepper.LINEAR_CHANNELS:
+        np.testing.assert_array_equal(inside[ch], ends[ch, 0] + frac * (ends[ch, 1] - ends[ch, 0]),
+                                      err_msg=f'channel {ch}')
+    for ch in stepper.HELD_CHANNELS:
+        np.testing.assert_array_equal(inside[ch], np.full(9, ends[ch, 1]), err_msg=f'channel {ch}')
+    np.testing.assert_array_equal(inside[0], steps * dt)
+    np.testing.assert_array_equal(inside[6], np.full(9, gear))
+    np.testing.assert_array_equal(out[:, 14], ends[:, 1])
+    assert np.isnan(out[:, :5]).all() and np.isnan(out[:, 15:]).all()
+    short = np.full((K.N_OUT, 9), np.nan)
+    assert stepper._rows_inside(p, c, s, dt, 1003, 97, 10, short, 5) == 9
+    np.testing.assert_array_equal(short[:, 5:], inside[:, :4])
+    assert np.isnan(short[:, :5]).all()
 
 
 @pytest.mark.parametrize('physics_rate_hz', [None, 1000.0, 100.0])

@@ -286,37 +286,53 @@ N_OUT = 21  # time, speed, wheel_speed, tractive_force, slip, engine_speed, gear
 # channel's samples are contiguous, so every result field is a view of one row of the block.
 
 
+@jit_inline
+def channels(p, s, dt):
+    """The output channels of the state, in :func:`record`'s order (:data:`N_OUT` floats):
+    the one place a channel's value is read off the state (the stepper's rows inside a macro
+    step take theirs from it too)."""
+    d = p[VH.DRIVEN]
+    if d > 0.5 and d < 1.5:
+        wheel = s[ST.WR]
+        slip = s[ST.SLIPR]
+    else:
+        wheel = s[ST.WF]
+        slip = s[ST.SLIPF]
+        if d > 1.5 and abs(s[ST.SLIPR]) > abs(s[ST.SLIPF]):
+            slip = s[ST.SLIPR]
+    gear = s[ST.GEAR] if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0.0
+    return (s[ST.NSTEP] * dt, s[ST.V], wheel, s[ST.FXF] + s[ST.FXR], slip, s[ST.WE], gear,
+            s[ST.X], s[ST.ACCEL], s[ST.WF], s[ST.WR], s[FU.RATE_G_PER_S], s[FU.MASS_G],
+            s[BT.POWER_W], s[BT.SOC], s[ST.SLIPF], s[ST.SLIPR], s[ST.FXF], s[ST.FXR],
+            s[ST.FZF], s[ST.FZR])
+
+
 @jit
 def record(p, s, dt, out, k):
-    """Write output sample ``k`` (column ``k`` of the channel-major block) from the state."""
-    d = p[VH.DRIVEN]
-    out[0, k] = s[ST.NSTEP] * dt
-    out[1, k] = s[ST.V]
-    if d > 0.5 and d < 1.5:
-        out[2, k] = s[ST.WR]
-        out[4, k] = s[ST.SLIPR]
-    else:
-        out[2, k] = s[ST.WF]
-        out[4, k] = s[ST.SLIPF]
-        if d > 1.5 and abs(s[ST.SLIPR]) > abs(s[ST.SLIPF]):
-            out[4, k] = s[ST.SLIPR]
-    out[3, k] = s[ST.FXF] + s[ST.FXR]
-    out[5, k] = s[ST.WE]
-    out[6, k] = s[ST.GEAR] if s[ST.CLUTCH] != ST.CLUTCH_OPEN else 0.0
-    out[7, k] = s[ST.X]
-    out[8, k] = s[ST.ACCEL]
-    out[9, k] = s[ST.WF]
-    out[10, k] = s[ST.WR]
-    out[11, k] = s[FU.RATE_G_PER_S]
-    out[12, k] = s[FU.MASS_G]
-    out[13, k] = s[BT.POWER_W]
-    out[14, k] = s[BT.SOC]
-    out[15, k] = s[ST.SLIPF]
-    out[16, k] = s[ST.SLIPR]
-    out[17, k] = s[ST.FXF]
-    out[18, k] = s[ST.FXR]
-    out[19, k] = s[ST.FZF]
-    out[20, k] = s[ST.FZR]
+    """Write output sample ``k`` (column ``k`` of the channel-major block) from the state
+    (:func:`channels`)."""
+    v = channels(p, s, dt)
+    out[0, k] = v[0]
+    out[1, k] = v[1]
+    out[2, k] = v[2]
+    out[3, k] = v[3]
+    out[4, k] = v[4]
+    out[5, k] = v[5]
+    out[6, k] = v[6]
+    out[7, k] = v[7]
+    out[8, k] = v[8]
+    out[9, k] = v[9]
+    out[10, k] = v[10]
+    out[11, k] = v[11]
+    out[12, k] = v[12]
+    out[13, k] = v[13]
+    out[14, k] = v[14]
+    out[15, k] = v[15]
+    out[16, k] = v[16]
+    out[17, k] = v[17]
+    out[18, k] = v[18]
+    out[19, k] = v[19]
+    out[20, k] = v[20]
 
 
 @jit

@@ -89,6 +89,8 @@ MAX_GROWTH = 3.0
 #: the output channels (:func:`~vehicle_longdyn.physics.kernel.record`'s columns) a row inside
 #: a macro step takes from the step's end rather than interpolating: tractive force, slip,
 #: acceleration, fuel rate, battery power, front/rear slip, tyre force and normal load
+#: (:func:`_rows_inside` writes each channel by its index; test_result_rows checks the rows
+#: against these two tuples)
 HELD_CHANNELS = (3, 4, 8, 11, 13, 15, 16, 17, 18, 19, 20)
 #: ... and the channels it interpolates linearly: speed, wheel speed, engine speed, distance,
 #: front/rear wheel speed, fuel mass, state of charge (time is the row's own, the gear the
@@ -251,14 +253,19 @@ def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, o
 
 
 @jit
-def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
+def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
     """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``)
     into the channel-major ``out``: its dense output inside (:data:`HELD_CHANNELS` at the
-    end's values, the others linear), the state at its end; ``ends`` is scratch of two
-    samples (``(N_OUT, 2)``). Row by row, every channel of a row before the next: the
-    fraction of the step a row lies at is divided out once per row, not once per row and
-    linear channel (the same quotient, the same bits); channel by channel, each channel a
-    contiguous run, took 1.0 ms more on Fusion UDDS (rows 4.21 -> 3.15 ms, session 7).
+    end's values, :data:`LINEAR_CHANNELS` linear, the time the row's own, the gear the
+    start's), the state at its end. Both ends' channels are read off the states once
+    (:func:`~vehicle_longdyn.physics.kernel.channels`, inlined: in registers), the fraction
+    of the step a row lies at is divided out once per row, and a row's channels are written
+    before the next row's. Session 7 on Fusion UDDS (A/B in alternating processes): the
+    rows 4.21 -> 2.41 ms; channel by channel, each channel a contiguous run, the fraction
+    divided out per row and linear channel, took 1.0 ms more, and the ends recorded into a
+    scratch block and read back per row (the stores to ``out`` might alias it) 0.7 ms more.
+    Inlined into its caller, with the end row stored from the channels already read, it took
+    no less (0.1 ms more).
 
     The rows are written here, as the steps go. Measured slower on Fusion UDDS (session 6,
     A/B in alternating processes): through a small staging block copied out every 128 rows
@@ -271,19 +278,33 @@ def _rows_inside(p, c, s, ends, dt, done, m, out_every, out, n_rows):
     if j < end:
         inside = min((end - 1 - j) // out_every + 1, out.shape[1] - n_rows)
         if inside > 0:
-            K.record(p, c, dt, ends, 0)
-            K.record(p, s, dt, ends, 1)
             stop = n_rows + inside
-            g = ends[6, 0]
+            a = K.channels(p, c, dt)
+            b = K.channels(p, s, dt)
             jj = j
             for r in range(n_rows, stop):
                 f = (jj - done) / m
                 out[0, r] = float(jj) * dt
-                out[6, r] = g
-                for col in LINEAR_CHANNELS:
-                    out[col, r] = ends[col, 0] + f * (ends[col, 1] - ends[col, 0])
-                for col in HELD_CHANNELS:
-                    out[col, r] = ends[col, 1]
+                out[1, r] = a[1] + f * (b[1] - a[1])
+                out[2, r] = a[2] + f * (b[2] - a[2])
+                out[3, r] = b[3]
+                out[4, r] = b[4]
+                out[5, r] = a[5] + f * (b[5] - a[5])
+                out[6, r] = a[6]
+                out[7, r] = a[7] + f * (b[7] - a[7])
+                out[8, r] = b[8]
+                out[9, r] = a[9] + f * (b[9] - a[9])
+                out[10, r] = a[10] + f * (b[10] - a[10])
+                out[11, r] = b[11]
+                out[12, r] = a[12] + f * (b[12] - a[12])
+                out[13, r] = b[13]
+                out[14, r] = a[14] + f * (b[14] - a[14])
+                out[15, r] = b[15]
+                out[16, r] = b[16]
+                out[17, r] = b[17]
+                out[18, r] = b[18]
+                out[19, r] = b[19]
+                out[20, r] = b[20]
                 jj += out_every
             n_rows = stop
     if end % out_every == 0 and n_rows < out.shape[1]:
@@ -332,7 +353,7 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
             # a step from the interval's start is not rejected for its estimate (it counts
             # the change of the inputs: module doc); the estimate still sizes the next step
             if smooth and (err <= SPEED_TOL_ACCEPT or done == start):
-                n_rows = _rows_inside(p, work, s, ends, dt, done, m, out_every, out, n_rows)
+                n_rows = _rows_inside(p, work, s, dt, done, m, out_every, out, n_rows)
                 left -= m
                 ctl[CTL_MACRO] += 1.0
                 # the next try from this step's error; a step cut short by the end of the
