@@ -73,6 +73,42 @@ def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
     assert out[1].max() > 3.0 and out[1].min() == 0.0 and out[1, -1] > 0.0
 
 
+@pytest.mark.parametrize('name, flat, coarse', [
+    ('sedan', {}, 1),
+    ('ev', {}, 1),
+    ('diesel_van', {}, 0),
+    ('sedan', {'tyre.model': 'rigid', 'vehicle.driven_axle': 'rear'}, 1),
+    # actuator dynamics count their dead time in fine steps: fixed steps at any coarse
+    ('sedan', {'engine.torque_dead_time': 0.02, 'brakes.dead_time': 0.01}, 100),
+])
+def test_the_stepper_s_fixed_steps_are_the_kernel_s_run_to_the_bit(name, flat, coarse):
+    """The stepper steps through its own inlined copy of the step's body; at fixed steps
+    (``coarse <= 1``, or actuator dynamics on) its rows and state are ``kernel.run``'s."""
+    from vehicle_longdyn.physics import stepper
+    config = config_from_flat(flat, load_config(os.path.join(CONFIG_DIR, f'{name}.yaml')))
+    p, tab = pack(config)
+    t, throttle, brake, gear, grade = _cycle()
+    dt, every, n_steps = 1e-3, 10, 13000
+    n_rows = n_steps // every + 1
+    s_run = initial_state(p, tab)
+    out_run = np.zeros((K.N_OUT, n_rows))
+    assert K.run(p, tab, s_run, t, throttle, brake, gear, grade, dt, n_steps, every,
+                 out_run) == n_rows
+    s = initial_state(p, tab)
+    out = np.zeros((K.N_OUT, n_rows))
+    ctl = stepper.control_memory(max(coarse, 1))
+    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, t, throttle,
+                       brake, gear, grade, dt, n_steps, every, coarse, out)
+    assert rows == n_rows
+    assert np.array_equal(out, out_run)
+    assert np.array_equal(s, s_run)
+    assert stepper.step_counts(ctl) == {'macro': 0, 'rejected': 0, 'fine': n_steps}
+    # a launch, a stop (within 1 cm/s: the lagged brakes let it roll back on the grade) and
+    # rolling again
+    v = out[1]
+    assert v.max() > 3.0 and np.abs(v[v.argmax():]).min() < 1e-2 and v[-1] > 0.0
+
+
 @pytest.mark.parametrize('n', [1.0, 2.0, 3.0, 4.0, 6.0])
 def test_the_load_of_one_tyre_is_the_quotient_to_the_bit(n):
     rng = np.random.default_rng(13)

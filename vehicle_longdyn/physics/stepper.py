@@ -51,7 +51,7 @@ from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import gearbox as GB
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
-from vehicle_longdyn.physics.layout import jit
+from vehicle_longdyn.physics.layout import jit, jit_inline
 from vehicle_longdyn.physics.sources import common as SC
 
 # the actuators' pedal history: two consecutive blocks of the state
@@ -120,14 +120,14 @@ def step_counts(ctl) -> dict:
             'fine': int(ctl[CTL_FINE])}
 
 
-@jit
+@jit_inline
 def _rough(p, s):
     """True if the state is outside the range a macro step may start from (module doc)."""
     return abs(s[ST.SLIPF]) > SLIP_SMOOTH or abs(s[ST.SLIPR]) > SLIP_SMOOTH \
         or s[ST.WE] >= SC.LIMITER_START * p[SC.MAX_SPEED] * 0.98
 
 
-@jit
+@jit_inline
 def _pending(p, tab, s, gear_cmd):
     """True if the gear logic would switch something at the start of the next step: a gear
     command or threshold, or the launch speed crossed (a macro step ending so is located
@@ -152,7 +152,7 @@ def _pending(p, tab, s, gear_cmd):
     return False
 
 
-@jit
+@jit_inline
 def _switched(c, s):
     """True if the macro step from checkpoint ``c`` to ``s`` switched something discrete: the
     gear, a shift target, the clutch, the standstill hold, a wheel locking or unlocking, a
@@ -175,7 +175,7 @@ def _switched(c, s):
     return s[ST.STUCK] != c[ST.STUCK] or s[ST.V] * c[ST.V] < 0.0
 
 
-@jit
+@jit_inline
 def _smooth(p, c, s):
     """True if the tyres stayed near-linear over the macro step from checkpoint ``c`` to
     ``s`` (module doc). The caller has found that the step switched nothing
@@ -216,7 +216,7 @@ def _crossing(p, tab, c, s):
     return best if best <= 1.0 else -1.0
 
 
-@jit
+@jit_inline
 def _factor(err, most):
     """The next macro step's length over this one's for its error estimate ``err``: the
     error grows about as the square of the step (0.9 for safety), at most ``most``."""
@@ -225,31 +225,20 @@ def _factor(err, most):
     return max(min(0.9 * math.sqrt(SPEED_TOL / err), most), 0.2)
 
 
-@jit
+@jit_inline
 def _steps_before_engaging(s, dt):
     """Fine steps a shift in progress may still be covered by before the step that engages
     (which is taken fine, as the reference takes it)."""
     return int(s[ST.SHIFT_LEFT] / dt) - 1
 
 
-@jit
+@jit_inline
 def _copy(src, dst):
     """The state without the actuators' pedal history (unused while they are off)."""
     for i in range(_HISTORY_START):
         dst[i] = src[i]
     for i in range(_HISTORY_END, src.shape[0]):
         dst[i] = src[i]
-
-
-@jit
-def _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every, out, n_rows):
-    """``n_steps`` fixed steps under held inputs; returns the number of rows written so far."""
-    for _ in range(n_steps):
-        K.step(p, tab, s, throttle, brake, gear_cmd, grade, dt)
-        if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[1]:
-            K.record(p, s, dt, out, n_rows)
-            n_rows += 1
-    return n_rows
 
 
 @jit
@@ -313,17 +302,32 @@ def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
     return n_rows
 
 
+@jit_inline
+def _back_off(ctl):
+    """Fine steps from here (``ctl``'s next try 1), a macro step tried again after the wait,
+    which doubles up to :data:`MAX_BACKOFF` each time."""
+    ctl[CTL_TRY] = 1.0
+    ctl[CTL_WAIT] = ctl[CTL_BACKOFF]
+    ctl[CTL_BACKOFF] = min(2.0 * ctl[CTL_BACKOFF], MAX_BACKOFF)
+
+
 @jit
 def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, grade, dt,
                       n_steps, out_every, coarse, out, n_rows):
     """Advance ``n_steps`` fine steps of ``dt`` under held inputs (module docstring);
     ``work`` is scratch space of the state's size, ``ends`` of two output samples, ``ctl`` the
-    step control memory (:func:`control_memory`). Returns the number of rows written."""
-    if coarse <= 1 or p[AC.ACTIVE] > 0.5:
-        # actuator dynamics count their dead time in fine steps: fixed steps then
+    step control memory (:func:`control_memory`). Returns the number of rows written.
+
+    Every step, fine or macro, is the one call of ``kernel.step`` below. (Its body inlined
+    here, as :func:`~vehicle_longdyn.physics.kernel.run` has it, saved 0.2-0.3 ms of 11-12 ms
+    on Fusion UDDS but doubled the first call's compile time, 88 -> 169 s CPU: not done.)
+    A macro step accepted has found its end state not rough and nothing pending there
+    (:func:`_smooth`, :func:`_pending`), the next step's start checks under the same inputs:
+    they are not asked again."""
+    # actuator dynamics count their dead time in fine steps: fixed steps then
+    fixed = coarse <= 1 or p[AC.ACTIVE] > 0.5
+    if fixed:
         ctl[CTL_FINE] += n_steps
-        return _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps, out_every,
-                     out, n_rows)
     left = n_steps
     # an event (a switch, a gear threshold) known to lie at or before this fine step under
     # these inputs: the steps towards it halve what is left up to it (bisection), instead of
@@ -332,70 +336,88 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
     # the step just before a predicted event (_crossing): the steps go there first, then
     # through the few steps up to the bound placed just after it
     near = -1
+    # the state is the end of an accepted macro step: not rough, nothing pending
+    clean = False
     start = int(s[ST.NSTEP])
+    done = 0
     while left > 0:
-        done = int(s[ST.NSTEP])
-        m = min(int(ctl[CTL_TRY]), left)
-        if s[ST.TARGET] != ST.NO_TARGET:
-            m = min(m, _steps_before_engaging(s, dt))
-        if near > done:
-            m = min(m, near - done)
-        elif bound > done:
-            m = min(m, max((bound - done) // 2, 1))
-        rough = m > 1 and _rough(p, s)
-        if m > 1 and not rough and not _pending(p, tab, s, gear_cmd):
-            _copy(s, work)
-            K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
-            s[ST.NSTEP] = done + m
-            event = _switched(work, s) or _pending(p, tab, s, gear_cmd)
-            smooth = not event and _smooth(p, work, s)
-            err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
-            # a step from the interval's start is not rejected for its estimate (it counts
-            # the change of the inputs: module doc); the estimate still sizes the next step
-            if smooth and (err <= SPEED_TOL_ACCEPT or done == start):
-                n_rows = _rows_inside(p, work, s, dt, done, m, out_every, out, n_rows)
-                left -= m
-                ctl[CTL_MACRO] += 1.0
-                # the next try from this step's error; a step cut short by the end of the
-                # interval (or a shift's engagement) does not shorten it
-                grow = m * _factor(err, MAX_GROWTH)
-                if m < int(ctl[CTL_TRY]):
-                    grow = max(grow, ctl[CTL_TRY])
-                ctl[CTL_TRY] = max(min(int(grow), coarse), 2)
-                ctl[CTL_BACKOFF] = 1.0
+        m = 1
+        trial = False
+        if not fixed:
+            done = int(s[ST.NSTEP])
+            m = min(int(ctl[CTL_TRY]), left)
+            if s[ST.TARGET] != ST.NO_TARGET:
+                m = min(m, _steps_before_engaging(s, dt))
+            if near > done:
+                m = min(m, near - done)
+            elif bound > done:
+                m = min(m, max((bound - done) // 2, 1))
+            if m > 1:
+                if clean:
+                    trial = True
+                elif _rough(p, s):
+                    # rough: go on in fine steps, try again after a wait
+                    _back_off(ctl)
+                else:
+                    trial = not _pending(p, tab, s, gear_cmd)
+            if trial:
+                _copy(s, work)
+            else:
+                m = 1
+        K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
+        if not trial:
+            if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[1]:
+                K.record(p, s, dt, out, n_rows)
+                n_rows += 1
+            left -= 1
+            clean = False
+            if not fixed:
+                ctl[CTL_FINE] += 1.0
+                if ctl[CTL_TRY] < 2.0:
+                    ctl[CTL_WAIT] -= 1.0
+                    if ctl[CTL_WAIT] <= 0.0:
+                        ctl[CTL_TRY] = 2.0
+            continue
+        s[ST.NSTEP] = done + m
+        event = _switched(work, s) or _pending(p, tab, s, gear_cmd)
+        smooth = not event and _smooth(p, work, s)
+        err = 0.5 * m * dt * abs(s[ST.ACCEL] - work[ST.ACCEL])
+        # a step from the interval's start is not rejected for its estimate (it counts
+        # the change of the inputs: module doc); the estimate still sizes the next step
+        if smooth and (err <= SPEED_TOL_ACCEPT or done == start):
+            n_rows = _rows_inside(p, work, s, dt, done, m, out_every, out, n_rows)
+            left -= m
+            ctl[CTL_MACRO] += 1.0
+            # the next try from this step's error; a step cut short by the end of the
+            # interval (or a shift's engagement) does not shorten it
+            grow = m * _factor(err, MAX_GROWTH)
+            if m < int(ctl[CTL_TRY]):
+                grow = max(grow, ctl[CTL_TRY])
+            ctl[CTL_TRY] = max(min(int(grow), coarse), 2)
+            ctl[CTL_BACKOFF] = 1.0
+            clean = True
+            continue
+        f = _crossing(p, tab, work, s) if event and m > 4 else -1.0
+        _copy(work, s)
+        clean = False
+        ctl[CTL_REJECTED] += 1.0
+        if event:
+            bound = done + m
+            if f >= 0.0:
+                # a threshold crossed: step to just before where the driven speed,
+                # linear over the step, crossed it; a prediction that misses is
+                # rejected and bounds the event again
+                k = int(f * m)
+                bound = min(bound, done + k + EVENT_MARGIN + 1)
+                near = done + k - EVENT_MARGIN
                 continue
-            f = _crossing(p, tab, work, s) if event and m > 4 else -1.0
-            _copy(work, s)
-            ctl[CTL_REJECTED] += 1.0
-            if event:
-                bound = done + m
-                if f >= 0.0:
-                    # a threshold crossed: step to just before where the driven speed,
-                    # linear over the step, crossed it; a prediction that misses is
-                    # rejected and bounds the event again
-                    k = int(f * m)
-                    bound = min(bound, done + k + EVENT_MARGIN + 1)
-                    near = done + k - EVENT_MARGIN
-                    continue
-            if m >= 4:
-                # bisect towards an event; shorten by the error's estimate where smooth
-                ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
-                    else m // 2
-                continue
-            rough = True
-        if rough:
-            # rough at two fine steps: go on in fine steps, try again after a wait
-            ctl[CTL_TRY] = 1.0
-            ctl[CTL_WAIT] = ctl[CTL_BACKOFF]
-            ctl[CTL_BACKOFF] = min(2.0 * ctl[CTL_BACKOFF], MAX_BACKOFF)
-        n_rows = _fine(p, tab, s, throttle, brake, gear_cmd, grade, dt, 1, out_every, out,
-                       n_rows)
-        left -= 1
-        ctl[CTL_FINE] += 1.0
-        if ctl[CTL_TRY] < 2.0:
-            ctl[CTL_WAIT] -= 1.0
-            if ctl[CTL_WAIT] <= 0.0:
-                ctl[CTL_TRY] = 2.0
+        if m >= 4:
+            # bisect towards an event; shorten by the error's estimate where smooth
+            ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
+                else m // 2
+            continue
+        # rough at two or three fine steps: the next step is a fine one
+        _back_off(ctl)
     return n_rows
 
 
