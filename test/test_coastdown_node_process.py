@@ -24,6 +24,7 @@ import math
 import os
 import signal
 import subprocess
+import time
 
 from mcap.reader import make_reader
 import numpy as np
@@ -41,6 +42,9 @@ NS = '/car1'
 SEDAN = config_path('sedan.yaml')
 RATE_HZ = 50.0
 TICK_NS = int(round(1e9 / RATE_HZ))
+#: how long the recorder is stopped in the stall case: 400 ticks at real_time_factor 8 and
+#: 50 Hz (the sim's writer history keeps 1000; with 10 and 1 before, 1 s lost about 390 samples)
+STALL_S = 1.0
 WIND_M_PER_S = 3.0
 GRADE = 0.01
 RUN_TIMEOUT_S = 300.0          # wall-time bound of one whole coast-down (about 20 s here)
@@ -164,9 +168,11 @@ def test_two_runs_fit_the_sim_truth(ros, launch_exe, params_file, tmp_path):
     assert abs(result['c'] - c_true) <= FIT_REL_TOL * c_true, result
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('sig, stall_s', [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.0),
+                                          (signal.SIGINT, STALL_S)],
+                         ids=['SIGINT', 'SIGTERM', 'SIGINT-after-a-stall'])
 def test_signal_mid_run_leaves_a_readable_bag_with_a_partial_run(
-        ros, launch_exe, params_file, tmp_path, sig):
+        ros, launch_exe, params_file, tmp_path, sig, stall_s):
     sim = launch_exe('sim', params_files=[SEDAN, fast_sim_params(params_file)],
                      ros_args=['-r', f'__ns:={NS}'])
     markers = ros.record(String, f'{NS}/coastdown/run_marker', LATCHED)
@@ -177,6 +183,12 @@ def test_signal_mid_run_leaves_a_readable_bag_with_a_partial_run(
     assert ros.spin_until(lambda: markers.messages, START_TIMEOUT_S), cd.output()
     start = json.loads(markers.messages[0].data)
     assert start['event'] == 'start' and start['run'] == 1
+    if stall_s:
+        # The recorder stopped for a while (a loaded machine) while the sim goes on: every
+        # sample it missed is re-sent (the sim's deep writer history), none lost or doubled.
+        cd.proc.send_signal(signal.SIGSTOP)
+        time.sleep(stall_s)
+        cd.proc.send_signal(signal.SIGCONT)
     # Interrupt in the middle of the coast (the speed has dropped, not yet to end_speed).
     assert ros.spin_until(lambda: speed.last is not None and speed.last.data < 21.0,
                           RUN_TIMEOUT_S), cd.output()
@@ -196,7 +208,9 @@ def test_signal_mid_run_leaves_a_readable_bag_with_a_partial_run(
     assert times[-1] >= run['end_ns'] - TICK_NS
     # Every speed sample up to the interrupt: the grid is complete, and the recording goes
     # on past the start of the coast.
-    assert np.all(np.diff(times) == TICK_NS)
+    steps = np.diff(times)
+    bad = np.flatnonzero(steps != TICK_NS)
+    assert bad.size == 0, (len(times), [(int(i), int(times[i]), int(steps[i])) for i in bad[:20]])
     assert data[f'{NS}/speed'].values[-1] < start['speed_m_per_s'] - 1.0
     # The independent mcap reader sees the same messages.
     by_mcap = [m for m in mcap_messages(bag) if m[0] == f'{NS}/speed']

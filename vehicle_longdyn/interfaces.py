@@ -143,11 +143,17 @@ class QosSpec(NamedTuple):
 
 #: Driver inputs: reliable, keep the last few (matches ``ros2 topic pub`` and rclpy defaults).
 INPUT_QOS = QosSpec(10)
-#: Outputs: reliable (a default subscriber and ``ros2 topic echo`` both match).
+#: Outputs as subscribed (and as a bag records their profile): reliable, keep the last 10 (a
+#: default subscriber and ``ros2 topic echo`` both match).
 OUTPUT_QOS = QosSpec(10)
-#: ``/clock`` as published: only the newest matters; reliable serves best-effort and reliable
-#: subscribers alike.
-CLOCK_QOS = QosSpec(1)
+#: The sim's outputs and ``/clock`` as published: reliable (it serves best-effort and reliable
+#: subscribers of any depth alike) with a writer history deep enough that a reliable recorder
+#: stalled for a few seconds (a loaded machine: the coast-down node) is re-sent every sample it
+#: missed. With keep-last 10 (outputs) and 1 (``/clock``) a 2 s stall of the coast-down node at
+#: ``real_time_factor`` 8 lost 16 s of samples and doubled stamps (only the newest were left to
+#: re-send); at 1000, as deep as :data:`RECORD_QOS`, it loses none.
+SIM_OUTPUT_QOS = QosSpec(1000)
+CLOCK_QOS = SIM_OUTPUT_QOS
 #: ``/clock`` as subscribed: best effort matches every clock publisher.
 CLOCK_SUB_QOS = QosSpec(1, 'best_effort')
 #: Recording: reliable and deep enough that a burst from a fast sim is queued, not dropped.

@@ -31,6 +31,7 @@ from vehicle_longdyn.nodes.parameters import check_params_files
 # The QoS profiles of vehicle_longdyn.interfaces (the reasons are given there) as rclpy objects.
 INPUT_QOS = rclpy_qos(interfaces.INPUT_QOS)
 OUTPUT_QOS = rclpy_qos(interfaces.OUTPUT_QOS)
+SIM_OUTPUT_QOS = rclpy_qos(interfaces.SIM_OUTPUT_QOS)
 CLOCK_QOS = rclpy_qos(interfaces.CLOCK_QOS)
 CLOCK_SUB_QOS = rclpy_qos(interfaces.CLOCK_SUB_QOS)
 RECORD_QOS = rclpy_qos(interfaces.RECORD_QOS)
@@ -222,6 +223,6 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
     return status
 
 
-__all__ = ['INPUT_QOS', 'OUTPUT_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS', 'RECORD_QOS', 'MARKER_QOS',
-           'METADATA_QOS', 'InterruptOnce', 'run_node', 'Throttle', 'one_line',
-           'shutting_down']
+__all__ = ['INPUT_QOS', 'OUTPUT_QOS', 'SIM_OUTPUT_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS',
+           'RECORD_QOS', 'MARKER_QOS', 'METADATA_QOS', 'InterruptOnce', 'run_node', 'Throttle',
+           'one_line', 'shutting_down']

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64
 from vehicle_longdyn.interfaces import (BASE_FRAME, GROUND_TRUTH_PREFIX, NS_PER_S, ODOM_FRAME,
                                         SENSED_OUTPUTS)
 from vehicle_longdyn.io.sensors import SensorModel
-from vehicle_longdyn.nodes.common import OUTPUT_QOS
+from vehicle_longdyn.nodes.common import SIM_OUTPUT_QOS
 from vehicle_longdyn.nodes.raw_output import RawOutput
 
 PLAIN = ('speed', 'wheel_speed', 'tractive_force', 'slip', 'engine_speed')   # Float64 topics
@@ -41,8 +41,8 @@ class SensedOutputs:
         for name, asked, applied in self.model.rounded:
             node.get_logger().info(f'{name} = {asked:g} s is applied as {applied:g} s (whole '
                                    f'ticks of 1 / rate_hz)')
-        self._plain = {name: RawOutput(node, Float64, name, OUTPUT_QOS) for name in PLAIN}
-        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, OUTPUT_QOS,
+        self._plain = {name: RawOutput(node, Float64, name, SIM_OUTPUT_QOS) for name in PLAIN}
+        self._truth = {name: RawOutput(node, Float64, GROUND_TRUTH_PREFIX + name, SIM_OUTPUT_QOS,
                                        on_demand=True)
                        for name in SENSED_OUTPUTS}
         odom = Odometry()
@@ -50,10 +50,10 @@ class SensedOutputs:
         odom.child_frame_id = BASE_FRAME
         odom.pose.pose.orientation.w = 1.0
         odom.twist.covariance[0] = self.model.channels['speed'].variance
-        self._odom = RawOutput(node, Odometry, 'odom', OUTPUT_QOS, odom,
+        self._odom = RawOutput(node, Odometry, 'odom', SIM_OUTPUT_QOS, odom,
                                STAMP + ('pose.pose.position.x', 'twist.twist.linear.x'))
         self._velocity, self._accel, self._wrench = (
-            RawOutput(node, msg_type, topic, OUTPUT_QOS, _in_base_frame(msg_type()),
+            RawOutput(node, msg_type, topic, SIM_OUTPUT_QOS, _in_base_frame(msg_type()),
                       STAMP + (field,), on_demand=True)
             for msg_type, topic, field in ((TwistStamped, 'velocity', 'twist.linear.x'),
                                            (AccelStamped, 'accel', 'accel.linear.x'),

@@ -47,7 +47,7 @@ from vehicle_longdyn.interfaces import (CLOCK_TOPIC, JOINT_NAMES, NS_PER_S, RESE
                                         STEP_SERVICE, STEP_TOPIC)
 from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.nodes import compiled_tick as CT
-from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, OUTPUT_QOS, run_node, Throttle
+from vehicle_longdyn.nodes.common import CLOCK_QOS, INPUT_QOS, SIM_OUTPUT_QOS, run_node, Throttle
 from vehicle_longdyn.nodes.diagnostics import DiagnosticsPublisher, ERROR, HealthCounters, OK, WARN
 from vehicle_longdyn.nodes.help import NodeHelp
 from vehicle_longdyn.nodes.inputs import PolledInputs
@@ -136,10 +136,10 @@ class SimNode(Node):
         # ~/ground_truth/*, through the sensor model (nodes/sensors.py)
         self._outputs = SensedOutputs(self, self._sensor_settings, node_cfg.rate_hz)
         # Preserialized messages, published raw (nodes/raw_output.py).
-        self._pub_gear = RawOutput(self, Int8, 'current_gear', OUTPUT_QOS)
-        self._pub_joints = RawOutput(self, JointState, 'joint_states', OUTPUT_QOS,
+        self._pub_gear = RawOutput(self, Int8, 'current_gear', SIM_OUTPUT_QOS)
+        self._pub_joints = RawOutput(self, JointState, 'joint_states', SIM_OUTPUT_QOS,
                                      _joint_states(), JOINT_FIELDS)
-        self._pub_energy = [RawOutput(self, Float64, topic, OUTPUT_QOS)
+        self._pub_energy = [RawOutput(self, Float64, topic, SIM_OUTPUT_QOS)
                             for topic in ENERGY_OUTPUTS]
         self._pub_clock = (RawOutput(self, ClockMsg, CLOCK_TOPIC, CLOCK_QOS,
                                      fields=('clock.sec', 'clock.nanosec'))
