@@ -183,14 +183,20 @@ def test_signal_mid_run_leaves_a_readable_bag_with_a_partial_run(
     assert ros.spin_until(lambda: markers.messages, START_TIMEOUT_S), cd.output()
     start = json.loads(markers.messages[0].data)
     assert start['event'] == 'start' and start['run'] == 1
+    interrupt_below = 21.0
     if stall_s:
-        # The recorder stopped for a while (a loaded machine) while the sim goes on: every
+        # The recorder stops for a while (a loaded machine) while the sim goes on: every
         # sample it missed is re-sent (the sim's deep writer history), none lost or doubled.
+        # It stops once the coast is under way (what the checks below need is recorded by
+        # then, however slowly the backlog drains) and is interrupted well before end_speed.
+        assert ros.spin_until(lambda: speed.last is not None and speed.last.data < 23.0,
+                              RUN_TIMEOUT_S), cd.output()
         cd.proc.send_signal(signal.SIGSTOP)
         time.sleep(stall_s)
         cd.proc.send_signal(signal.SIGCONT)
+        interrupt_below = 19.0
     # Interrupt in the middle of the coast (the speed has dropped, not yet to end_speed).
-    assert ros.spin_until(lambda: speed.last is not None and speed.last.data < 21.0,
+    assert ros.spin_until(lambda: speed.last is not None and speed.last.data < interrupt_below,
                           RUN_TIMEOUT_S), cd.output()
     assert cd.interrupt(sig) == 0, cd.output()
     assert sim.running()
