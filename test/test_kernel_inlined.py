@@ -45,18 +45,27 @@ def _cycle():
     return t, throttle, brake, gear, grade
 
 
-@pytest.mark.parametrize('name, flat', CASES)
-def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
+DT, EVERY, N_STEPS = 1e-3, 10, 13000
+N_ROWS = N_STEPS // EVERY + 1
+
+
+def _kernel_run(name, flat):
+    """The packed config and ``kernel.run``'s final state and rows over :func:`_cycle`."""
     config = config_from_flat(flat, load_config(os.path.join(CONFIG_DIR, f'{name}.yaml')))
     p, tab = pack(config)
     t, throttle, brake, gear, grade = _cycle()
-    dt, every, n_steps = 1e-3, 10, 13000
-    n_rows = n_steps // every + 1
     s_run = initial_state(p, tab)
-    out_run = np.zeros((K.N_OUT, n_rows))
-    rows = K.run(p, tab, s_run, t, throttle, brake, gear, grade, dt, n_steps, every, out_run)
-    assert rows == n_rows
+    out_run = np.zeros((K.N_OUT, N_ROWS))
+    assert K.run(p, tab, s_run, t, throttle, brake, gear, grade, DT, N_STEPS, EVERY,
+                 out_run) == N_ROWS
+    return p, tab, s_run, out_run
 
+
+@pytest.mark.parametrize('name, flat', CASES)
+def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
+    p, tab, s_run, out_run = _kernel_run(name, flat)
+    t, throttle, brake, gear, grade = _cycle()
+    dt, every, n_steps, n_rows = DT, EVERY, N_STEPS, N_ROWS
     s = initial_state(p, tab)
     out = np.zeros((K.N_OUT, n_rows))
     K.record(p, s, dt, out, 0)
@@ -82,18 +91,13 @@ def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
     ('sedan', {'engine.torque_dead_time': 0.02, 'brakes.dead_time': 0.01}, 100),
 ])
 def test_the_stepper_s_fixed_steps_are_the_kernel_s_run_to_the_bit(name, flat, coarse):
-    """The stepper steps through its own inlined copy of the step's body; at fixed steps
-    (``coarse <= 1``, or actuator dynamics on) its rows and state are ``kernel.run``'s."""
+    """The stepper steps through ``kernel.step`` (``kernel.run`` has the step's body inlined);
+    at fixed steps (``coarse <= 1``, or actuator dynamics on) its rows and state are
+    ``kernel.run``'s."""
     from vehicle_longdyn.physics import stepper
-    config = config_from_flat(flat, load_config(os.path.join(CONFIG_DIR, f'{name}.yaml')))
-    p, tab = pack(config)
+    p, tab, s_run, out_run = _kernel_run(name, flat)
     t, throttle, brake, gear, grade = _cycle()
-    dt, every, n_steps = 1e-3, 10, 13000
-    n_rows = n_steps // every + 1
-    s_run = initial_state(p, tab)
-    out_run = np.zeros((K.N_OUT, n_rows))
-    assert K.run(p, tab, s_run, t, throttle, brake, gear, grade, dt, n_steps, every,
-                 out_run) == n_rows
+    dt, every, n_steps, n_rows = DT, EVERY, N_STEPS, N_ROWS
     s = initial_state(p, tab)
     out = np.zeros((K.N_OUT, n_rows))
     ctl = stepper.control_memory(max(coarse, 1))
