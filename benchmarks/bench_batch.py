@@ -1,22 +1,38 @@
 """Batch benchmark (issue 13): ``drive_cycles`` and ``simulate_many`` on 1 thread against one per
 core, timed alternately in one process (A B A B ..., median of the rounds).
 
-A batch is N variants of the sedan (the mass perturbed per variant) on one cycle: the driven
-cycle (``drive_cycles``) and the replay of the driven pedals (``simulate_many``), both with the
-default refined steps. Prints the median wall time of each thread count, the ratio
-(goal >= 1.8x on 2 cores), the CPU time per run (all threads of this process), a figure derived
-for free cores from the CPU per run (what the wall ratio is when nobody else uses the cores),
-the load average, and whether every batch equals the serial calls bit for bit.
+A batch is ``--runs`` variants of one vehicle (FASTSim's 2012 Ford Fusion as
+``bench_vs_fastsim.py`` maps it, from ``test/data``, or a shipped config) on one cycle, every
+run a new mass (perturbed per run and per round, so nothing is cached between calls): the
+driven cycle (``drive_cycles``, the public API as the issue times it: the cycle by its name, no
+physics rate) and the replay of the driven pedals (``simulate_many``, refined steps). Both
+thread counts are warmed up first (the threads run numba's code, which is loaded on the first
+batch), and the results of one batch are dropped before the next starts (each batch allocates
+its own output blocks, as a user's batch does).
 
-Run: python benchmarks/bench_batch.py [--runs 6] [--rounds 5] [--cycle udds]
+Printed per thread count: the median wall time of a batch and every round's, the ratio of the
+medians and the median of the rounds' own ratios (goal >= 1.8x on 2 cores), and, per run: the
+process CPU time (every thread), the thread CPU time of the runs themselves (inside the
+threads), the page faults and the voluntary context switches (a thread waiting, mostly for the
+GIL). On a shared machine the wall ratio is what the other processes leave; two figures say what
+the package itself costs: the CPU per run on 2 threads against 1 (contention: memory traffic,
+page faults) and the busy fraction of the cores (process CPU / (threads x wall), from which the
+idle time of a thread waiting for the GIL or for the last run shows). The load average is printed
+before and after every batch. Every batch is checked bit for bit against the serial calls.
+
+Run: python benchmarks/bench_batch.py [--runs 10] [--rounds 7] [--vehicle fusion|sedan|...]
+    [--cycle udds] [--skip-simulate]
 (prints figures, asserts nothing about time)
 """
 
 import argparse
+import json
 import os
 import pathlib
+import resource
 import statistics
 import sys
+import threading
 import time
 
 import numpy as np
@@ -25,6 +41,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import vehicle_longdyn as vl  # noqa: E402
+from vehicle_longdyn import api  # noqa: E402
+
+DATA = ROOT / 'test' / 'data'
+MASS_STEP = 2e-6
+FASTSIM = ('fusion', 'zoe')
 
 
 def cores():
@@ -34,79 +55,210 @@ def cores():
         return os.cpu_count() or 1
 
 
-def same_results(a, b):
-    """Bit-identical result channels and energies of two lists of SimResult."""
-    return len(a) == len(b) and all(
-        x.energy == y.energy and all(np.array_equal(x[k], y[k]) for k in x.keys())
-        for x, y in zip(a, b))
+def load():
+    return os.getloadavg()[0]
 
 
-def timed(fn):
-    wall, cpu = time.perf_counter(), time.process_time()
-    out = fn()
-    return out, time.perf_counter() - wall, time.process_time() - cpu
+class Configs:
+    """Every call a new batch of ``runs`` configs: a mass never used before on each run."""
+
+    def __init__(self, vehicle, runs):
+        if vehicle in FASTSIM:
+            self.flat = json.loads((DATA / f'fastsim_{vehicle}.json').read_text())
+            self.base = None
+            self.mass = self.flat['vehicle.mass']
+        else:
+            self.flat = None
+            self.base = vl.load_config(vehicle)
+            self.mass = self.base.vehicle.mass_kg
+        self.runs = runs
+        self.calls = 0
+
+    def one(self, k):
+        mass = self.mass * (1.0 + MASS_STEP * k)
+        if self.base is None:
+            return vl.config_from_flat({**self.flat, 'vehicle.mass': mass})
+        return vl.config_from_flat({'vehicle.mass': mass}, base=self.base)
+
+    def batch(self, runs=None):
+        runs = self.runs if runs is None else runs
+        first = 1 + self.calls
+        self.calls += runs
+        return [self.one(first + i) for i in range(runs)]
 
 
-def compare(label, batch, n_runs, rounds, threads):
-    """A B A B ... of ``batch(workers)`` for 1 and ``threads`` workers; print the figures."""
-    walls = {1: [], threads: []}
-    cpus = {1: [], threads: []}
+class RunClock:
+    """The thread CPU time and wall time of every run of a batch, measured in the thread that
+    runs it (around ``api.drive_cycle`` / ``api.simulate``, which the batch calls per run)."""
+
+    def __init__(self):
+        self.runs = []
+        self.lock = threading.Lock()
+
+    def wrap(self, name):
+        fn = getattr(api, name)
+
+        def timed(*args, **kwargs):
+            t0, w0 = time.thread_time(), time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent = (time.thread_time() - t0, time.perf_counter() - w0)
+                with self.lock:
+                    self.runs.append(spent)
+        setattr(api, name, timed)
+        return fn
+
+    def take(self):
+        with self.lock:
+            runs, self.runs = self.runs, []
+        return runs
+
+
+def usage():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_minflt + r.ru_majflt, r.ru_nvcsw
+
+
+def timed_batch(batch, workers, clock):
+    """One batch; its wall and process CPU time, the runs' thread CPU, faults, switches."""
+    load0 = load()
+    faults0, switches0 = usage()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    out = batch(workers)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    faults1, switches1 = usage()
+    runs = clock.take()
+    return out, {'wall': wall, 'cpu': cpu, 'run_cpu': sum(c for c, _ in runs),
+                 'run_wait': sum(w - c for c, w in runs), 'runs': len(runs),
+                 'faults': faults1 - faults0, 'switches': switches1 - switches0,
+                 'load': (load0, load())}
+
+
+def compare(label, make_batch, runs, rounds, threads, clock):
+    """A B A B ... of 1 and ``threads`` workers, each batch on new configs; print the figures.
+
+    ``make_batch()`` returns a function of the worker count that runs one batch (its configs
+    made outside the timed region). Returns the last output of each thread count.
+    """
+    figures = {1: [], threads: []}
     outputs = {}
     for _ in range(rounds):
         for workers in (1, threads):
-            out, wall, cpu = timed(lambda: batch(workers))
-            walls[workers].append(wall)
-            cpus[workers].append(cpu)
+            batch = make_batch()
+            outputs.pop(workers, None)      # the last batch's blocks freed before this one
+            out, fig = timed_batch(batch, workers, clock)
+            assert fig['runs'] == runs, (fig['runs'], runs)
+            figures[workers].append(fig)
             outputs[workers] = out
-    w1, wn = statistics.median(walls[1]), statistics.median(walls[threads])
-    c1 = statistics.median(cpus[1]) / n_runs
-    cn = statistics.median(cpus[threads]) / n_runs
-    print(f'{label}: {n_runs} runs per batch, median of {rounds} rounds, A B A B')
-    print(f'  1 thread    wall {w1:7.3f} s   ({", ".join(f"{w:.3f}" for w in walls[1])})   '
-          f'CPU {1000.0 * c1:7.1f} ms per run')
-    print(f'  {threads} threads   wall {wn:7.3f} s   '
-          f'({", ".join(f"{w:.3f}" for w in walls[threads])})   CPU {1000.0 * cn:7.1f} ms '
-          'per run')
-    print(f'  speed-up {threads} threads / 1 thread: {w1 / wn:.2f}x wall (goal >= 1.8x on 2 '
-          f'cores); CPU per run {threads} vs 1 thread: {cn / c1:.2f}x')
-    print(f'  derived, for {threads} free cores ({threads} x CPU per run on 1 / on {threads} '
-          f'threads; not a wall measurement): {threads * c1 / cn:.2f}x')
+
+    def med(workers, key, per_run=True):
+        value = statistics.median(f[key] for f in figures[workers])
+        return value / runs if per_run else value
+
+    loads = [x for figs in figures.values() for f in figs for x in f['load']]
+    print(f'{label}: {runs} runs per batch, {rounds} rounds of 1 thread then {threads}, '
+          f'load average {min(loads):.1f}-{max(loads):.1f} during the rounds')
+    for workers in (1, threads):
+        walls = ', '.join(f'{f["wall"]:.3f}' for f in figures[workers])
+        busy = statistics.median(f['cpu'] / (workers * f['wall']) for f in figures[workers])
+        name = 'threads' if workers > 1 else 'thread '
+        print(f'  {workers} {name}  wall {med(workers, "wall", False):.3f} s ({walls})')
+        print(f'             per run: wall {1000.0 * med(workers, "wall"):6.2f} ms, process CPU '
+              f'{1000.0 * med(workers, "cpu"):6.2f} ms, thread CPU of the run '
+              f'{1000.0 * med(workers, "run_cpu"):6.2f} ms,')
+        print(f'             waiting in the run {1000.0 * med(workers, "run_wait"):6.2f} ms (its '
+              'wall - its thread CPU: the GIL, or the core taken by another process), '
+              f'{med(workers, "faults"):.0f} page faults, {med(workers, "switches"):.1f} '
+              f'voluntary switches; cores busy {100.0 * busy:.0f} %')
+    w1, wn = med(1, 'wall', False), med(threads, 'wall', False)
+    paired = statistics.median(a['wall'] / b['wall'] for a, b in zip(figures[1], figures[threads]))
+    inflation = med(threads, 'run_cpu') / med(1, 'run_cpu')
+    print(f'  speed-up {threads} threads / 1: {w1 / wn:.2f}x wall (median of the ratios of '
+          f'each round {paired:.2f}x; goal >= 1.8x on 2 cores)')
+    print(f'  thread CPU per run on {threads} threads / on 1: {inflation:.3f}x (contention); '
+          f'derived for {threads} free cores ({threads} x the CPU of a run on 1 thread / on '
+          f'{threads}, no idle; not a wall measurement): {threads / inflation:.2f}x')
     return outputs
+
+
+def same_results(a, b):
+    """Bit-identical result channels and energies of two lists of SimResult."""
+    return len(a) == len(b) and all(
+        x.energy == y.energy and list(x.keys()) == list(y.keys())
+        and all(np.array_equal(x[k], y[k]) for k in x.keys()) for x, y in zip(a, b))
+
+
+def same_runs(a, b):
+    """Bit-identical CycleRun lists: result, pedals, trace report, the drive's speed."""
+    return same_results([x.result for x in a], [y.result for y in b]) and all(
+        all(np.array_equal(getattr(x.pedals, n), getattr(y.pedals, n))
+            for n in ('time_s', 'throttle', 'brake', 'gear', 'road_grade'))
+        and x.trace == y.trace
+        and np.array_equal(x.drive.speed_m_per_s, y.drive.speed_m_per_s)
+        for x, y in zip(a, b))
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--runs', type=int, default=6, help='configs per batch')
-    parser.add_argument('--rounds', type=int, default=5, help='A B rounds (median)')
+    parser.add_argument('--runs', type=int, default=10, help='runs per batch')
+    parser.add_argument('--rounds', type=int, default=7, help='A B rounds (median)')
+    parser.add_argument('--vehicle', default='fusion',
+                        help="fusion | zoe (FASTSim's, test/data) or a shipped config name")
     parser.add_argument('--cycle', default='udds', help='shipped speed cycle')
+    parser.add_argument('--skip-simulate', action='store_true', help='drive_cycles only')
     args = parser.parse_args(argv)
+    if args.runs < 2 or args.rounds < 1:
+        parser.error(f'--runs {args.runs} / --rounds {args.rounds}: allowed >= 2 / >= 1')
     threads = max(2, cores())
-    base = vl.load_config('sedan')
-    configs = [vl.config_from_flat({'vehicle.mass': base.vehicle.mass_kg + 0.5 * i}, base=base)
-               for i in range(args.runs)]
-    print(f'batch benchmark: sedan x {args.runs} masses on {args.cycle}, {cores()} cores, '
-          f'load average {", ".join(f"{x:.1f}" for x in os.getloadavg())}')
-    vl.drive_cycle(configs[0], args.cycle)            # load the compiled code once
-    _, wall, _ = timed(lambda: vl.drive_cycle(configs[0], args.cycle))
-    print(f'  one drive_cycle: {wall:.3f} s wall')
+    configs = Configs(args.vehicle, args.runs)
+    print(f'batch benchmark: {args.vehicle} x {args.runs} masses on {args.cycle}, {cores()} '
+          f'cores, load average {", ".join(f"{x:.1f}" for x in os.getloadavg())}')
+    clock = RunClock()
+    clock.wrap('drive_cycle')
+    simulate = clock.wrap('simulate')
+    for workers in (1, threads, 1):                 # numba's code, the tables, the cycle
+        vl.drive_cycles(configs.batch(2), args.cycle, workers=workers)
+    clock.take()
+    t0 = time.thread_time()
+    vl.drive_cycle(configs.batch(1)[0], args.cycle)
+    print(f'  one drive_cycle: {1000.0 * (time.thread_time() - t0):.2f} ms thread CPU')
+    clock.take()
 
-    drives = compare('drive_cycles (driver model, refined steps)',
-                     lambda w: vl.drive_cycles(configs, args.cycle, workers=w), args.runs,
-                     args.rounds, threads)
-    serial = [vl.drive_cycle(config, args.cycle) for config in configs]
-    same = all(same_results([a.result for a in drives[w]], [b.result for b in serial])
-               for w in drives)
+    def drives():
+        batch = configs.batch()
+        return lambda workers: vl.drive_cycles(batch, args.cycle, workers=workers)
+    out = compare('drive_cycles (driver model, the cycle by its name, refined steps)', drives,
+                  args.runs, args.rounds, threads, clock)
+    batch = configs.batch()
+    serial = [vl.drive_cycle(config, args.cycle) for config in batch]
+    clock.take()
+    same = all(same_runs(got, serial) for got in
+               (vl.drive_cycles(batch, args.cycle, workers=w) for w in (1, threads)))
     moved = serial[0].result['distance_m'][-1] != serial[-1].result['distance_m'][-1]
-    print(f'  every batch = the serial drive_cycle calls, bit for bit: {same}; the mass '
-          f'perturbation moves the result: {moved}')
-
+    print(f'  a batch on 1 and on {threads} threads = the serial drive_cycle calls, bit for bit: '
+          f'{same}; the mass perturbation moves the result: {moved}')
+    del out
+    if args.skip_simulate:
+        return
     pedals = serial[0].pedals
-    sims = compare('simulate_many (replay of the driven pedals, refined steps)',
-                   lambda w: vl.simulate_many(configs, pedals, workers=w), args.runs,
-                   args.rounds, threads)
-    reference = [vl.simulate(config, pedals) for config in configs]
-    print('  every batch = the serial simulate calls, bit for bit: '
-          f'{all(same_results(sims[w], reference) for w in sims)}')
+    del serial
+
+    def replays():
+        batch = configs.batch()
+        return lambda workers: vl.simulate_many(batch, pedals, workers=workers)
+    for workers in (1, threads):
+        vl.simulate_many(configs.batch(2), pedals, workers=workers)
+    clock.take()
+    out = compare('simulate_many (replay of the driven pedals, refined steps)', replays,
+                  args.runs, args.rounds, threads, clock)
+    del out
+    batch = configs.batch()
+    reference = [simulate(config, pedals) for config in batch]
+    same = all(same_results(vl.simulate_many(batch, pedals, workers=w), reference)
+               for w in (1, threads))
+    print(f'  a batch on 1 and on {threads} threads = the serial simulate calls, bit for bit: '
+          f'{same}')
     print(f'load average at the end {", ".join(f"{x:.1f}" for x in os.getloadavg())}')
 
 
