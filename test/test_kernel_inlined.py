@@ -101,8 +101,8 @@ def test_the_stepper_s_fixed_steps_are_the_kernel_s_run_to_the_bit(name, flat, c
     s = initial_state(p, tab)
     out = np.zeros((K.N_OUT, n_rows))
     ctl = stepper.control_memory(max(coarse, 1))
-    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, t, throttle,
-                       brake, gear, grade, dt, n_steps, every, coarse, out)
+    rows = stepper.run(p, tab, s, np.empty_like(s), ctl, t, throttle, brake, gear, grade, dt,
+                       n_steps, every, coarse, out)
     assert rows == n_rows
     assert np.array_equal(out, out_run)
     assert np.array_equal(s, s_run)

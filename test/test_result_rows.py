@@ -95,10 +95,9 @@ def test_a_block_shorter_than_the_run_takes_its_first_rows(coarse):
         p, tab = pack(config)
         s = initial_state(p, tab)
         out = np.full((K.N_OUT, size), np.nan)
-        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)),
-                           stepper.control_memory(coarse), cycle.time_s, cycle.throttle,
-                           cycle.brake, cycle.gear, cycle.road_grade, 1.0 / RATE_HZ, 6000, 10,
-                           coarse, out)
+        rows = stepper.run(p, tab, s, np.empty_like(s), stepper.control_memory(coarse),
+                           cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
+                           cycle.road_grade, 1.0 / RATE_HZ, 6000, 10, coarse, out)
         assert rows == size
         blocks.append(out)
     full, short = blocks

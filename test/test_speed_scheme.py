@@ -224,9 +224,8 @@ def _stepped(cfg, cycle):
     n_steps = int(round(cycle.time_s[-1] / 0.001))
     out = np.zeros((K.N_OUT, n_steps // 10 + 1))
     ctl = stepper.control_memory(100)
-    rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl, cycle.time_s,
-                       cycle.throttle, cycle.brake, cycle.gear, cycle.road_grade, 0.001,
-                       n_steps, 10, 100, out)
+    rows = stepper.run(p, tab, s, np.empty_like(s), ctl, cycle.time_s, cycle.throttle,
+                       cycle.brake, cycle.gear, cycle.road_grade, 0.001, n_steps, 10, 100, out)
     return out[:, :rows], stepper.step_counts(ctl)
 
 

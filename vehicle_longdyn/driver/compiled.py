@@ -451,7 +451,6 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`)."""
     row = np.zeros(thr_grid.shape[0])
     work = np.empty_like(s)
-    ends = np.empty((out.shape[0], 2))
     K.record(p, s, dt, out, 0)
     n_rows = 1
     for k in range(n_ctrl + 1):
@@ -466,9 +465,8 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd
-        n_rows = stepper.advance_recording(p, tab, s, work, ends, ctl, throttle, brake,
-                                           gear_cmd, grade, dt, per, out_every, coarse, out,
-                                           n_rows)
+        n_rows = stepper.advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd,
+                                           grade, dt, per, out_every, coarse, out, n_rows)
     return n_rows
 
 

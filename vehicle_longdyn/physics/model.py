@@ -244,9 +244,9 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     coarse = coarse_steps(max_step_s, physics_rate_hz)
     if coarse > 1:
         ctl = stepper.control_memory(coarse)
-        rows = stepper.run(p, tab, s, np.empty_like(s), np.empty((K.N_OUT, 2)), ctl,
-                           cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
-                           cycle.road_grade, dt, n_steps, every, coarse, out)
+        rows = stepper.run(p, tab, s, np.empty_like(s), ctl, cycle.time_s, cycle.throttle,
+                           cycle.brake, cycle.gear, cycle.road_grade, dt, n_steps, every,
+                           coarse, out)
     else:
         rows = K.run(p, tab, s, cycle.time_s, cycle.throttle, cycle.brake, cycle.gear,
                      cycle.road_grade, dt, n_steps, every, out)

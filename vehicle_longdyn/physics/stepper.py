@@ -312,11 +312,11 @@ def _back_off(ctl):
 
 
 @jit
-def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, grade, dt,
-                      n_steps, out_every, coarse, out, n_rows):
+def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt, n_steps,
+                      out_every, coarse, out, n_rows):
     """Advance ``n_steps`` fine steps of ``dt`` under held inputs (module docstring);
-    ``work`` is scratch space of the state's size, ``ends`` of two output samples, ``ctl`` the
-    step control memory (:func:`control_memory`). Returns the number of rows written.
+    ``work`` is scratch space of the state's size, ``ctl`` the step control memory
+    (:func:`control_memory`). Returns the number of rows written.
 
     Every step, fine or macro, is the one call of ``kernel.step`` below. (Its body inlined
     here, as :func:`~vehicle_longdyn.physics.kernel.run` has it, saved 0.2-0.3 ms of 11-12 ms
@@ -422,8 +422,8 @@ def advance_recording(p, tab, s, work, ends, ctl, throttle, brake, gear_cmd, gra
 
 
 @jit
-def run(p, tab, s, work, ends, ctl, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps,
-        out_every, coarse, out):
+def run(p, tab, s, work, ctl, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_every,
+        coarse, out):
     """:func:`~vehicle_longdyn.physics.kernel.run` (zero-order-hold inputs, a row every
     ``out_every`` steps into the channel-major ``out``, row 0 the initial state) with
     :func:`advance_recording` over each stretch of held inputs: the same rows as the kernel's
@@ -442,7 +442,7 @@ def run(p, tab, s, work, ends, ctl, t_in, thr_in, brk_in, gear_in, grade_in, dt,
         m = 1          # steps until the next input sample takes over
         while i + m < n_steps and not (j + 1 < n_in and t_in[j + 1] <= t0 + (i + m) * dt + 1e-9):
             m += 1
-        k = advance_recording(p, tab, s, work, ends, ctl, thr_in[j], brk_in[j], gear_in[j],
-                              grade_in[j], dt, m, out_every, coarse, out, k)
+        k = advance_recording(p, tab, s, work, ctl, thr_in[j], brk_in[j], gear_in[j], grade_in[j],
+                              dt, m, out_every, coarse, out, k)
         i += m
     return k
