@@ -12,13 +12,18 @@ its own output blocks, as a user's batch does).
 
 Printed per thread count: the median wall time of a batch and every round's, the ratio of the
 medians and the median of the rounds' own ratios (goal >= 1.8x on 2 cores), and, per run: the
-process CPU time (every thread), the thread CPU time of the runs themselves (inside the
-threads), the page faults and the voluntary context switches (a thread waiting, mostly for the
-GIL). On a shared machine the wall ratio is what the other processes leave; two figures say what
-the package itself costs: the CPU per run on 2 threads against 1 (contention: memory traffic,
-page faults) and the busy fraction of the cores (process CPU / (threads x wall), from which the
-idle time of a thread waiting for the GIL or for the last run shows). The load average is printed
-before and after every batch. Every batch is checked bit for bit against the serial calls.
+process CPU time (every thread), the thread CPU time of the run (inside its thread), how long
+the run waited runnable for a core (Linux schedstat: the cores taken by other processes) and
+how long it slept (its wall - CPU - that wait: waiting for the GIL), the page faults, the
+voluntary context switches and how busy the cores were (process CPU / (threads x wall)).
+On a shared machine the wall ratio is what the other processes leave; two figures say what
+the package itself costs: the thread CPU per run on 2 threads against 1 (contention: memory
+traffic, page faults) and a figure derived for free cores, the batch without its waits for a
+core (the runs' CPU + sleep / threads + the process CPU outside the runs) on 1 thread / on 2.
+The load average is printed before and after every batch. Every batch is checked bit for bit
+against the serial calls. The first round of each thread count may be slow: its batch takes
+memory the process has not used before (on a VM its pages may first have to come from the
+host), which later rounds reuse after the batch before them is dropped.
 
 Run: python benchmarks/bench_batch.py [--runs 10] [--rounds 7] [--vehicle fusion|sedan|...]
     [--cycle udds] [--skip-simulate]
@@ -99,11 +104,12 @@ class RunClock:
         fn = getattr(api, name)
 
         def timed(*args, **kwargs):
-            t0, w0 = time.thread_time(), time.perf_counter()
+            d0, t0, w0 = run_delay(), time.thread_time(), time.perf_counter()
             try:
                 return fn(*args, **kwargs)
             finally:
-                spent = (time.thread_time() - t0, time.perf_counter() - w0)
+                spent = (time.thread_time() - t0, time.perf_counter() - w0, run_delay() - d0,
+                         threading.get_ident())
                 with self.lock:
                     self.runs.append(spent)
         setattr(api, name, timed)
@@ -113,6 +119,30 @@ class RunClock:
         with self.lock:
             runs, self.runs = self.runs, []
         return runs
+
+
+def run_delay():
+    """The time this thread has waited runnable for a core so far, s (Linux schedstat; 0.0
+    where it is not available)."""
+    try:
+        with open('/proc/thread-self/schedstat') as f:
+            return int(f.read().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def autogroup_note():
+    """A line on Linux's per-session CPU share, when it is on (or '')."""
+    try:
+        with open('/proc/sys/kernel/sched_autogroup_enabled') as f:
+            enabled = f.read().strip() == '1'
+    except OSError:
+        return ''
+    if not enabled:
+        return ''
+    return ('  (sched_autogroup is on: while other sessions keep the cores busy this process '
+            'gets the share of one session, whatever its thread count, so the wall ratio '
+            'shows the goal only when nothing else runs)')
 
 
 def usage():
@@ -129,8 +159,12 @@ def timed_batch(batch, workers, clock):
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     faults1, switches1 = usage()
     runs = clock.take()
-    return out, {'wall': wall, 'cpu': cpu, 'run_cpu': sum(c for c, _ in runs),
-                 'run_wait': sum(w - c for c, w in runs), 'runs': len(runs),
+    threads = len({ident for _, _, _, ident in runs})
+    serial = cpu - sum(c for c, _, _, _ in runs)     # the batch's own Python, outside the runs
+    return out, {'wall': wall, 'cpu': cpu, 'run_cpu': sum(c for c, _, _, _ in runs),
+                 'run_queue': sum(q for _, _, q, _ in runs),
+                 'run_sleep': sum(w - c - q for c, w, q, _ in runs), 'runs': len(runs),
+                 'free_wall': sum(w - q for _, w, q, _ in runs) / max(threads, 1) + serial,
                  'faults': faults1 - faults0, 'switches': switches1 - switches0,
                  'load': (load0, load())}
 
@@ -167,18 +201,22 @@ def compare(label, make_batch, runs, rounds, threads, clock):
         print(f'             per run: wall {1000.0 * med(workers, "wall"):6.2f} ms, process CPU '
               f'{1000.0 * med(workers, "cpu"):6.2f} ms, thread CPU of the run '
               f'{1000.0 * med(workers, "run_cpu"):6.2f} ms,')
-        print(f'             waiting in the run {1000.0 * med(workers, "run_wait"):6.2f} ms (its '
-              'wall - its thread CPU: the GIL, or the core taken by another process), '
-              f'{med(workers, "faults"):.0f} page faults, {med(workers, "switches"):.1f} '
-              f'voluntary switches; cores busy {100.0 * busy:.0f} %')
+        print(f'             the run waited {1000.0 * med(workers, "run_queue"):6.2f} ms for a '
+              f'core (runnable) and slept {1000.0 * med(workers, "run_sleep"):6.2f} ms (its '
+              'wall - CPU - wait for a core: the GIL),')
+        print(f'             {med(workers, "faults"):.0f} page faults, '
+              f'{med(workers, "switches"):.1f} voluntary switches; cores busy '
+              f'{100.0 * busy:.0f} %')
     w1, wn = med(1, 'wall', False), med(threads, 'wall', False)
     paired = statistics.median(a['wall'] / b['wall'] for a, b in zip(figures[1], figures[threads]))
     inflation = med(threads, 'run_cpu') / med(1, 'run_cpu')
     print(f'  speed-up {threads} threads / 1: {w1 / wn:.2f}x wall (median of the ratios of '
           f'each round {paired:.2f}x; goal >= 1.8x on 2 cores)')
+    free = med(1, 'free_wall', False) / med(threads, 'free_wall', False)
     print(f'  thread CPU per run on {threads} threads / on 1: {inflation:.3f}x (contention); '
-          f'derived for {threads} free cores ({threads} x the CPU of a run on 1 thread / on '
-          f'{threads}, no idle; not a wall measurement): {threads / inflation:.2f}x')
+          f'derived for {threads} free cores (not a wall measurement): {free:.2f}x = the batch '
+          'without its waits for a core (CPU + sleep of the runs / threads + the CPU outside '
+          f'the runs) on 1 thread / on {threads}')
     return outputs
 
 
@@ -214,6 +252,9 @@ def main(argv=None):
     configs = Configs(args.vehicle, args.runs)
     print(f'batch benchmark: {args.vehicle} x {args.runs} masses on {args.cycle}, {cores()} '
           f'cores, load average {", ".join(f"{x:.1f}" for x in os.getloadavg())}')
+    note = autogroup_note()
+    if note:
+        print(note)
     clock = RunClock()
     clock.wrap('drive_cycle')
     simulate = clock.wrap('simulate')
