@@ -20,13 +20,16 @@ On a shared machine the wall ratio is what the other processes leave; two figure
 the package itself costs: the thread CPU per run on 2 threads against 1 (contention: memory
 traffic, page faults) and a figure derived for free cores, the batch without its waits for a
 core (the runs' CPU + sleep / threads + the process CPU outside the runs) on 1 thread / on 2.
-The load average is printed before and after every batch. Every batch is checked bit for bit
+How much of the cores other processes used during each batch is printed (/proc/stat less this
+process's CPU), and the ratio over the rounds where that was at most 10 % in both batches: the
+figure on free cores (``--wait-quiet S`` waits up to S s before each round for quiet cores). The
+load average is printed before and after every batch. Every batch is checked bit for bit
 against the serial calls. The first round of each thread count may be slow: its batch takes
 memory the process has not used before (on a VM its pages may first have to come from the
 host), which later rounds reuse after the batch before them is dropped.
 
 Run: python benchmarks/bench_batch.py [--runs 10] [--rounds 7] [--vehicle fusion|sedan|...]
-    [--cycle udds] [--skip-simulate]
+    [--cycle udds] [--skip-simulate] [--wait-quiet S]
 (prints figures, asserts nothing about time)
 """
 
@@ -50,6 +53,7 @@ from vehicle_longdyn import api  # noqa: E402
 
 DATA = ROOT / 'test' / 'data'
 MASS_STEP = 2e-6
+QUIET = 0.1     # a round is quiet when other processes used at most this share of the cores
 FASTSIM = ('fusion', 'zoe')
 
 
@@ -131,6 +135,34 @@ def run_delay():
         return 0.0
 
 
+def machine_busy():
+    """CPU seconds every core has spent busy so far (/proc/stat: all but idle and iowait,
+    steal included), or None where it cannot be read."""
+    try:
+        with open('/proc/stat') as f:
+            fields = [int(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = fields
+    return (user + nice + system + irq + softirq + steal) / os.sysconf('SC_CLK_TCK')
+
+
+def wait_quiet(seconds, share=QUIET):
+    """Wait up to ``seconds`` for half a second in which the cores were busy at most ``share``
+    of the time (this process idle): True if it came."""
+    deadline = time.perf_counter() + seconds
+    while True:
+        b0, t0 = machine_busy(), time.perf_counter()
+        if b0 is None:
+            return False
+        time.sleep(0.5)
+        busy = (machine_busy() - b0) / (cores() * (time.perf_counter() - t0))
+        if busy <= share:
+            return True
+        if time.perf_counter() > deadline:
+            return False
+
+
 def autogroup_note():
     """A line on Linux's per-session CPU share, when it is on (or '')."""
     try:
@@ -154,22 +186,29 @@ def timed_batch(batch, workers, clock):
     """One batch; its wall and process CPU time, the runs' thread CPU, faults, switches."""
     load0 = load()
     faults0, switches0 = usage()
+    busy0 = machine_busy()
     wall0, cpu0 = time.perf_counter(), time.process_time()
     out = batch(workers)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    busy1 = machine_busy()
+    others = None if busy0 is None else max(0.0, busy1 - busy0 - cpu) / (cores() * wall)
     faults1, switches1 = usage()
     runs = clock.take()
     threads = len({ident for _, _, _, ident in runs})
     serial = cpu - sum(c for c, _, _, _ in runs)     # the batch's own Python, outside the runs
+    # a run's sleep: its wall - CPU - wait for a core, >= 0 (the scheduler's clock and this
+    # process's differ by up to ~1 ms on a VM)
+    sleeps = [max(0.0, w - c - q) for c, w, q, _ in runs]
     return out, {'wall': wall, 'cpu': cpu, 'run_cpu': sum(c for c, _, _, _ in runs),
-                 'run_queue': sum(q for _, _, q, _ in runs),
-                 'run_sleep': sum(w - c - q for c, w, q, _ in runs), 'runs': len(runs),
-                 'free_wall': sum(w - q for _, w, q, _ in runs) / max(threads, 1) + serial,
+                 'run_queue': sum(q for _, _, q, _ in runs), 'run_sleep': sum(sleeps),
+                 'runs': len(runs),
+                 'free_wall': (sum(c for c, _, _, _ in runs) + sum(sleeps)) / max(threads, 1)
+                 + serial,
                  'faults': faults1 - faults0, 'switches': switches1 - switches0,
-                 'load': (load0, load())}
+                 'load': (load0, load()), 'others': others}
 
 
-def compare(label, make_batch, runs, rounds, threads, clock):
+def compare(label, make_batch, runs, rounds, threads, clock, wait=0.0):
     """A B A B ... of 1 and ``threads`` workers, each batch on new configs; print the figures.
 
     ``make_batch()`` returns a function of the worker count that runs one batch (its configs
@@ -177,7 +216,10 @@ def compare(label, make_batch, runs, rounds, threads, clock):
     """
     figures = {1: [], threads: []}
     outputs = {}
+    waited = 0
     for _ in range(rounds):
+        if wait > 0.0:
+            waited += wait_quiet(wait)
         for workers in (1, threads):
             batch = make_batch()
             outputs.pop(workers, None)      # the last batch's blocks freed before this one
@@ -192,7 +234,9 @@ def compare(label, make_batch, runs, rounds, threads, clock):
 
     loads = [x for figs in figures.values() for f in figs for x in f['load']]
     print(f'{label}: {runs} runs per batch, {rounds} rounds of 1 thread then {threads}, '
-          f'load average {min(loads):.1f}-{max(loads):.1f} during the rounds')
+          f'load average {min(loads):.1f}-{max(loads):.1f} during the rounds'
+          + (f'; {waited} of {rounds} rounds started on quiet cores (waited up to {wait:g} s)'
+             if wait > 0.0 else ''))
     for workers in (1, threads):
         walls = ', '.join(f'{f["wall"]:.3f}' for f in figures[workers])
         busy = statistics.median(f['cpu'] / (workers * f['wall']) for f in figures[workers])
@@ -204,14 +248,27 @@ def compare(label, make_batch, runs, rounds, threads, clock):
         print(f'             the run waited {1000.0 * med(workers, "run_queue"):6.2f} ms for a '
               f'core (runnable) and slept {1000.0 * med(workers, "run_sleep"):6.2f} ms (its '
               'wall - CPU - wait for a core: the GIL),')
+        others = [f['others'] for f in figures[workers] if f['others'] is not None]
         print(f'             {med(workers, "faults"):.0f} page faults, '
-              f'{med(workers, "switches"):.1f} voluntary switches; cores busy '
-              f'{100.0 * busy:.0f} %')
+              f'{med(workers, "switches"):.1f} voluntary switches; cores busy with this batch '
+              f'{100.0 * busy:.0f} %'
+              + (f', with other processes {100.0 * statistics.median(others):.0f} % (rounds: '
+                 f'{", ".join(f"{100.0 * x:.0f}" for x in others)})' if others else ''))
     w1, wn = med(1, 'wall', False), med(threads, 'wall', False)
     paired = statistics.median(a['wall'] / b['wall'] for a, b in zip(figures[1], figures[threads]))
     inflation = med(threads, 'run_cpu') / med(1, 'run_cpu')
     print(f'  speed-up {threads} threads / 1: {w1 / wn:.2f}x wall (median of the ratios of '
           f'each round {paired:.2f}x; goal >= 1.8x on 2 cores)')
+    quiet = [a['wall'] / b['wall'] for a, b in zip(figures[1], figures[threads])
+             if a['others'] is not None and b['others'] is not None
+             and max(a['others'], b['others']) <= QUIET]
+    if quiet:
+        print(f'  in the {len(quiet)} rounds where other processes used <= {100 * QUIET:.0f} % of '
+              f'the cores in both batches: {threads} threads / 1 {statistics.median(quiet):.2f}x '
+              f'wall (median; rounds: {", ".join(f"{x:.2f}" for x in quiet)})')
+    else:
+        print(f'  no round where other processes used <= {100 * QUIET:.0f} % of the cores in both '
+              'batches: the wall ratio above is not a measurement on free cores')
     free = med(1, 'free_wall', False) / med(threads, 'free_wall', False)
     print(f'  thread CPU per run on {threads} threads / on 1: {inflation:.3f}x (contention); '
           f'derived for {threads} free cores (not a wall measurement): {free:.2f}x = the batch '
@@ -245,6 +302,9 @@ def main(argv=None):
                         help="fusion | zoe (FASTSim's, test/data) or a shipped config name")
     parser.add_argument('--cycle', default='udds', help='shipped speed cycle')
     parser.add_argument('--skip-simulate', action='store_true', help='drive_cycles only')
+    parser.add_argument('--wait-quiet', type=float, default=0.0, metavar='S',
+                        help='before each round wait up to S seconds for quiet cores (other '
+                        f'processes <= {100 * QUIET:.0f} %% busy for 0.5 s)')
     args = parser.parse_args(argv)
     if args.runs < 2 or args.rounds < 1:
         parser.error(f'--runs {args.runs} / --rounds {args.rounds}: allowed >= 2 / >= 1')
@@ -270,7 +330,7 @@ def main(argv=None):
         batch = configs.batch()
         return lambda workers: vl.drive_cycles(batch, args.cycle, workers=workers)
     out = compare('drive_cycles (driver model, the cycle by its name, refined steps)', drives,
-                  args.runs, args.rounds, threads, clock)
+                  args.runs, args.rounds, threads, clock, args.wait_quiet)
     batch = configs.batch()
     serial = [vl.drive_cycle(config, args.cycle) for config in batch]
     clock.take()
@@ -292,7 +352,7 @@ def main(argv=None):
         vl.simulate_many(configs.batch(2), pedals, workers=workers)
     clock.take()
     out = compare('simulate_many (replay of the driven pedals, refined steps)', replays,
-                  args.runs, args.rounds, threads, clock)
+                  args.runs, args.rounds, threads, clock, args.wait_quiet)
     del out
     batch = configs.batch()
     reference = [simulate(config, pedals) for config in batch]
