@@ -11,6 +11,8 @@ import pytest
 
 import vehicle_longdyn as vl
 from vehicle_longdyn.driver import compiled as C
+from vehicle_longdyn.driver import interp as IP
+from vehicle_longdyn.driver import tables as T
 from vehicle_longdyn.driver import Driver, DriverParams
 
 
@@ -35,7 +37,7 @@ def test_interp_at_is_numpy_s_interp_to_the_bit(n):
         x = np.concatenate([rng.uniform(-6.0, 6.0, 60), xp, [xp[0] - 1.0, xp[-1] + 1.0],
                             np.nextafter(xp, np.inf), np.nextafter(xp, -np.inf),
                             [np.nan, np.inf, -np.inf]])
-        got = [C.interp_at(float(v), xp, fp) for v in x]
+        got = [IP.interp_at(float(v), xp, fp) for v in x]
         _bits_equal(got, np.interp(x, xp, fp))
 
 
@@ -51,7 +53,7 @@ def _throttle_by_numpy(d, w_grid, torque, thr_grid, torque_nm, w):
 
 def _check_throttle(d, w_grid, torque, seed):
     rng = np.random.default_rng(seed)
-    thr = C.THROTTLE_GRID
+    thr = T.THROTTLE_GRID
     scratch = np.zeros(thr.size)
     speeds = np.concatenate([rng.uniform(0.0, d[C.W_MAX], 40), w_grid[::13], [
         -1.0, 0.0, d[C.W_MAX], d[C.W_MAX] * 1.5, np.nextafter(w_grid[5], 0.0)]])
@@ -80,19 +82,19 @@ def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
     drv = Driver(vl.load_config('sedan'))
     d = drv._d.copy()
     w_grid = drv.w_grid
-    thr = C.THROTTLE_GRID
+    thr = T.THROTTLE_GRID
     flat = np.minimum(np.outer(1.0 + w_grid / w_grid[-1], 300.0 * thr), 150.0) - 20.0
-    assert C.table_is_monotone(flat)
+    assert T.table_is_monotone(flat)
     d[C.MONOTONE] = 1.0
     _check_throttle(d, w_grid, flat, 11)
     dip = flat.copy()
     dip[:, 40:45] -= 60.0                     # torque falls, then recovers
-    assert not C.table_is_monotone(dip)
+    assert not T.table_is_monotone(dip)
     d[C.MONOTONE] = 0.0
     _check_throttle(d, w_grid, dip, 12)
     nan = flat.copy()
     nan[3, 7] = np.nan
-    assert not C.table_is_monotone(nan)
+    assert not T.table_is_monotone(nan)
 
 
 @pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
@@ -110,14 +112,39 @@ def test_interp_from_walking_forwards_is_numpy_s_interp_to_the_bit(n):
             slopes = (fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1]) if n > 1 else np.zeros(0)
         got, j = [], 0
         for v in x:
-            value, j = C.interp_from(float(v), j, xp, fp, slopes)
+            value, j = IP.interp_from(float(v), j, xp, fp, slopes)
             got.append(value)
         _bits_equal(got, np.interp(x, xp, fp))
         # a NaN, and a point before the last one (searched from the start again)
-        _bits_equal([C.interp_from(np.nan, 0, xp, fp, slopes)[0]],
+        _bits_equal([IP.interp_from(np.nan, 0, xp, fp, slopes)[0]],
                     [np.interp(np.nan, xp, fp)])
-        _bits_equal([C.interp_from(float(x[3]), n - 1, xp, fp, slopes)[0]],
+        _bits_equal([IP.interp_from(float(x[3]), n - 1, xp, fp, slopes)[0]],
                     [np.interp(x[3], xp, fp)])
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
+def test_interp_walk_is_numpy_s_interp_to_the_bit(n):
+    """An array of points (sorted, unsorted, with NaN and the ends) interpolated in place
+    and into another array: numpy's numbers to the bit either way."""
+    rng = np.random.default_rng(200 + n)
+    for trial in range(10):
+        xp = np.sort(rng.uniform(-5.0, 5.0, n))
+        if n > 3 and trial % 2:
+            xp[1:3] = xp[1]                                   # a tie
+        fp = rng.uniform(-10.0, 10.0, n)
+        x = np.concatenate([rng.uniform(-6.0, 6.0, 80), xp, np.nextafter(xp, np.inf),
+                            np.nextafter(xp, -np.inf), [-np.inf, np.inf, np.nan]])
+        if trial % 3:
+            x = np.sort(x)                                    # (NaN sorts last)
+        with np.errstate(divide='ignore', invalid='ignore'):     # (the tie: numpy's too)
+            slopes = (fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1]) if n > 1 else np.zeros(0)
+        want = np.interp(x, xp, fp)
+        out = np.full(x.size, 99.0)
+        IP.interp_walk(x, xp, fp, slopes, out)
+        _bits_equal(out, want)
+        inplace = x.copy()
+        IP.interp_walk(inplace, xp, fp, slopes, inplace)
+        _bits_equal(inplace, want)
 
 
 @pytest.mark.parametrize('name', ['sedan', 'ev'])
@@ -178,10 +205,10 @@ def test_source_tables_are_source_torque_of_every_cell_to_the_bit(name):
     drv = Driver(config)
     p, tab = pack(config)
     want = np.array([[source_torque(p, tab, float(th), 0.0, float(w), 0.0, 0.0)
-                      for th in C.THROTTLE_GRID] for w in drv.w_grid])
+                      for th in T.THROTTLE_GRID] for w in drv.w_grid])
     _bits_equal(drv.torque_table, want)
     _bits_equal(drv.wot_table, [full_load_torque(p, tab, float(w)) for w in drv.w_grid])
-    assert drv.torque_table.shape == (C.N_SPEEDS, C.THROTTLE_GRID.size)
+    assert drv.torque_table.shape == (T.N_SPEEDS, T.THROTTLE_GRID.size)
     assert np.ptp(drv.torque_table) > 10.0                 # a real map, not a constant
 
 
@@ -196,10 +223,10 @@ def _config(name):
 
 def _filled(p, tab, w_grid):
     """The source tables filled afresh (no cache)."""
-    torque = np.empty((w_grid.size, C.THROTTLE_GRID.size))
+    torque = np.empty((w_grid.size, T.THROTTLE_GRID.size))
     wot = np.empty(w_grid.size)
-    C.fill_source_tables(p, tab, w_grid, C.THROTTLE_GRID, torque, wot,
-                         np.empty(C.THROTTLE_GRID.size))
+    T.fill_source_tables(p, tab, w_grid, T.THROTTLE_GRID, torque, wot,
+                         np.empty(T.THROTTLE_GRID.size))
     return torque, wot
 
 
@@ -214,8 +241,8 @@ def test_source_tables_read_no_slot_outside_their_cache_key(name):
     p, tab = pack(config)
     w_grid = Driver(config).w_grid
     torque, wot = _filled(p, tab, w_grid)
-    own = set(C.source_slots().tolist())
-    assert {PARAMS.names[i].split('.')[0] for i in own} == set(C.SOURCE_SLOT_OWNERS)
+    own = set(T.source_slots().tolist())
+    assert {PARAMS.names[i].split('.')[0] for i in own} == set(T.SOURCE_SLOT_OWNERS)
     others = [i for i in range(p.size) if i not in own]
     assert len(others) > 50
     for i in others:

@@ -97,3 +97,31 @@ def test_the_memo_keys_on_the_exact_bits():
     assert memo(np.array([-0.0])) == (-1.0,) and len(calls) == 5
     with pytest.raises(ValueError):
         memo(('x', 1.0))
+
+
+def test_the_bits_cache_builds_once_per_key_and_keeps_the_last_ones():
+    """A key built once, then served; past ``kept`` keys the oldest goes first (built
+    again when asked); ``kept`` must be a whole number >= 1, named in one line."""
+    built = []
+
+    def builder(key):
+        def build():
+            built.append(key)
+            return ('value', key)
+        return build
+
+    cache = packed_tables.BitsCache(kept=3)
+    assert cache.get(b'a', builder(b'a')) == ('value', b'a')
+    assert cache.get(b'a', builder(b'a')) == ('value', b'a') and built == [b'a']
+    for key in (b'b', b'c', b'd'):
+        cache.get(key, builder(key))
+    assert len(cache) == 3 and built == [b'a', b'b', b'c', b'd']
+    cache.get(b'b', builder(b'b'))                  # still kept
+    assert built == [b'a', b'b', b'c', b'd']
+    cache.get(b'a', builder(b'a'))                  # dropped first: built again
+    assert built == [b'a', b'b', b'c', b'd', b'a']
+    cache.clear()
+    assert len(cache) == 0
+    for bad in (0, -1, 2.0, True, None):
+        with pytest.raises(ValueError, match=r'^kept = .* is invalid: allowed an integer >= 1$'):
+            packed_tables.BitsCache(kept=bad)

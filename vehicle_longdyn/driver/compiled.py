@@ -7,30 +7,25 @@ calls :func:`drive_loop`, which runs the control law of the controller's module 
 every control instant and the kernel's steps in between, and writes the simulator's output
 rows at the output rate as it goes (the same rows :func:`~vehicle_longdyn.physics.model.simulate`
 writes when it replays the pedal cycle, to the bit). Plain Python when numba is absent or
-``VEHICLE_LONGDYN_JIT=0`` (same numbers). The control law allocates nothing (:func:`interp_at`
-is ``np.interp`` for one point, which in compiled code allocates two arrays per call; the
-throttle map is inverted by bisection on the blended row, :func:`throttle_for`) and runs
-without reference counting; :func:`drive_loop` allocates its scratch arrays once
-(:func:`~vehicle_longdyn.physics.layout.jit_alloc`).
+``VEHICLE_LONGDYN_JIT=0`` (same numbers). The control law allocates nothing (its lookups are
+:mod:`~vehicle_longdyn.driver.interp`'s ``np.interp`` without the two arrays numba's allocates
+per call; the throttle map is inverted by bisection on the blended row, :func:`throttle_for`)
+and runs without reference counting; :func:`drive_loop` allocates its scratch arrays once
+(:func:`~vehicle_longdyn.physics.layout.jit_alloc`). The vehicle's tables it reads are built
+in :mod:`~vehicle_longdyn.driver.tables`.
 """
 
-import functools
 import math
-import threading
 
 import numpy as np
 
+from vehicle_longdyn.driver.interp import interp_at, interp_from, interp_on
+from vehicle_longdyn.driver.tables import fill_road_table, N_ROAD, N_SPEEDS, source_tables
 from vehicle_longdyn.physics import kernel as K
-from vehicle_longdyn.physics import road_load
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc, jit_inline, PARAMS
-from vehicle_longdyn.physics.sources import (common, ELECTRIC_ID, full_load_torque, ice,
-                                             source_torque)
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
 
-THROTTLE_GRID = np.linspace(0.0, 1.0, 101)
-N_SPEEDS = 131          # engine speed grid of the torque tables, 0..max speed
-N_ROAD = 200            # vehicle speed grid of the road-load table
 STANDSTILL_M_PER_S = 0.05
 MOVING_TARGET_M_PER_S = 0.01
 UPSHIFT_RESERVE = 0.8       # an upshift may use at most this share of the allowed force
@@ -44,175 +39,12 @@ KICKDOWN_WOT_S = 0.5        # full throttle this long lets the speed error choos
 
 
 @jit
-def fill_source_tables(p, tab, w_grid, thr_grid, torque, wot, log_factor):
-    """Source torque over (speed, throttle) and the full-load torque over speed, N m
-    (``log_factor``: scratch of the throttle grid's size).
-
-    The engine's cells are :func:`~vehicle_longdyn.physics.sources.source_torque`'s numbers
-    (:func:`~vehicle_longdyn.physics.sources.ice.torque`) without its work repeated per
-    cell: the mt part-throttle factor of each throttle taken once per column, not once per
-    cell, and the full-load table's segment of a speed found once per row
-    (:func:`~vehicle_longdyn.physics.sources.ice.torque_from` from the last cell's segment:
-    one segment holds the speed, so the same torque). 2.2x (mt) and 1.7x (linear) faster."""
-    if p[common.KIND] == ELECTRIC_ID:
-        for i in range(w_grid.shape[0]):
-            w = w_grid[i]
-            for j in range(thr_grid.shape[0]):
-                torque[i, j] = source_torque(p, tab, thr_grid[j], 0.0, w, 0.0, 0.0)
-            wot[i] = full_load_torque(p, tab, w)
-        return
-    mt = p[ice.PART_THROTTLE] == ice.MT
-    for j in range(thr_grid.shape[0]):
-        log_factor[j] = ice.mt_log_factor(p, thr_grid[j]) if mt else 0.0
-    segment = -1
-    for i in range(w_grid.shape[0]):
-        w = w_grid[i]
-        for j in range(thr_grid.shape[0]):
-            t, segment = ice.torque_from(p, tab, thr_grid[j], w, log_factor[j], segment)
-            torque[i, j] = t
-        wot[i] = full_load_torque(p, tab, w)
-
-
-@jit
 def m_eq(d, ratios, gear):
     """Equivalent mass in ``gear`` (3.130-3.132); neutral when gear is 0."""
     if gear < 1:
         return d[M_NEUTRAL]
     n = ratios[gear - 1]
     return d[M_NEUTRAL] + d[J_ENGINE] * n * n / d[R] ** 2
-
-
-@jit
-def interp_at(x, xp, fp):
-    """``np.interp(x, xp, fp)`` for one point ``x`` and non-decreasing ``xp``: numpy's (and
-    numba's) algorithm, so the same number to the bit (the interval is the last ``j`` with
-    ``xp[j] <= x``), without the two arrays numba's ``np.interp`` allocates per call."""
-    n = xp.shape[0]
-    if n == 1:
-        return fp[0]
-    if math.isnan(x):
-        return x
-    if x > xp[n - 1]:
-        return fp[n - 1]
-    if x < xp[0]:
-        return fp[0]
-    lo, hi = 0, n - 1               # xp[lo] <= x; the answer is in [lo, hi]
-    while lo < hi:
-        mid = (lo + hi + 1) >> 1
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid - 1
-    return _interp_on(x, lo, n, xp[lo], xp[lo + 1] if lo + 1 < n else xp[lo], fp)
-
-
-@jit_inline
-def interp_from(x, j, xp, fp, slopes):
-    """``np.interp(x, xp, fp)`` of one of many points ``x`` visited in non-decreasing order,
-    and the interval it lies on: ``(value, j)``. ``j`` is the interval of the point before
-    (0 for the first), walked forwards instead of searched; ``slopes`` are numpy's
-    interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
-    precomputes for many points. The same number as ``np.interp`` to the bit: its interval
-    (the last with ``xp[j] <= x``), its formula and its special cases (ends, NaN).
-    :func:`interp_walk` does it for an array of points."""
-    n = xp.shape[0]
-    if n == 1 or not xp[0] <= x <= xp[n - 1]:        # outside, or NaN
-        return interp_at(x, xp, fp), j
-    if xp[j] > x:               # (an earlier point than the last: search from the start)
-        j = 0
-    while j + 1 < n and xp[j + 1] <= x:
-        j += 1
-    if j == n - 1:
-        return fp[j], j
-    return _sloped(x, xp[j], xp[j + 1], fp[j], fp[j + 1], slopes[j]), j
-
-
-@jit_inline
-def _sloped(x, x0, x1, f0, f1, slope):
-    """numpy's interpolation on the interval ``x0 <= x < x1`` with numpy's ``slope`` of it:
-    ``f0`` at ``x0``, its NaN fall-backs included (:func:`interp_from`, :func:`interp_walk`)."""
-    if x == x0:
-        return f0
-    res = slope * (x - x0) + f0
-    if math.isnan(res):
-        res = slope * (x - x1) + f1
-        if math.isnan(res) and f0 == f1:
-            res = f0
-    return res
-
-
-@jit
-def interp_walk(x, xp, fp, slopes, out):
-    """``out[:] = np.interp(x, xp, fp)`` for points ``x`` in non-decreasing order (any order
-    gives the same numbers, slower) and non-decreasing ``xp``; ``slopes`` are numpy's
-    interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
-    precomputes for many points; ``out`` may be ``x``. The same numbers as ``np.interp`` to
-    the bit: its interval (the last ``j`` with ``xp[j] <= x``), its formula and its special
-    cases (ends, NaN). The interval is walked forwards from the last point's, and the points
-    of one interval are taken in one tight loop (2.5x a walk per point on a 10 Hz trace of a
-    1 Hz cycle)."""
-    n = xp.shape[0]
-    m = x.shape[0]
-    j = 0
-    i = 0
-    while i < m:
-        xi = x[i]
-        if n == 1 or not xp[0] <= xi <= xp[n - 1]:        # outside, or NaN
-            out[i] = interp_at(xi, xp, fp)
-            i += 1
-            continue
-        if xp[j] > xi:          # (an earlier point than the last: search from the start)
-            j = 0
-        while j + 1 < n and xp[j + 1] <= xi:
-            j += 1
-        if j == n - 1:
-            out[i] = fp[j]
-            i += 1
-            continue
-        x0 = xp[j]
-        x1 = xp[j + 1]
-        f0 = fp[j]
-        f1 = fp[j + 1]
-        slope = slopes[j]
-        while True:             # the points on [x0, x1): interval j
-            out[i] = _sloped(xi, x0, x1, f0, f1, slope)
-            i += 1
-            if i == m:
-                break
-            xi = x[i]
-            if not x0 <= xi < x1:
-                break
-
-
-@jit
-def _interp_on(x, j, n, x0, x1, fp):
-    """numpy's interpolation on interval ``j`` (``x0 = xp[j] <= x < x1 = xp[j + 1]``),
-    its special cases and its NaN fall-backs included."""
-    if j == n - 1 or x0 == x:
-        return fp[j]
-    slope = (fp[j + 1] - fp[j]) / (x1 - x0)
-    res = slope * (x - x0) + fp[j]
-    if math.isnan(res):
-        res = slope * (x - x1) + fp[j + 1]
-        if math.isnan(res) and fp[j] == fp[j + 1]:
-            res = fp[j]
-    return res
-
-
-def table_is_monotone(torque) -> bool:
-    """True if every speed row of the torque table is non-decreasing in throttle (NaN: no)."""
-    return bool(_rows_non_decreasing(np.ascontiguousarray(torque, dtype=np.float64)))
-
-
-@jit
-def _rows_non_decreasing(table):
-    """``np.all(np.diff(table, axis=1) >= 0.0)`` of a 2-D table, in one pass that stops at
-    the first step down (or NaN)."""
-    for i in range(table.shape[0]):
-        for j in range(table.shape[1] - 1):
-            if not table[i, j + 1] - table[i, j] >= 0.0:
-                return False
-    return True
 
 
 @jit
@@ -248,7 +80,7 @@ def throttle_for(d, w_grid, torque, thr_grid, torque_nm, w, row):
                 hi = mid - 1
         x0 = p * torque[j, lo] + q * torque[j + 1, lo]
         x1 = p * torque[j, lo + 1] + q * torque[j + 1, lo + 1] if lo + 1 < n else x0
-        return _interp_on(torque_nm, lo, n, x0, x1, thr_grid)
+        return interp_on(torque_nm, lo, n, x0, x1, thr_grid)
     for i in range(n):
         row[i] = (1.0 - q) * torque[j, i] + q * torque[j + 1, i]
     for i in range(1, n):
@@ -589,55 +421,6 @@ def pack_driver(config, params, p, tab):
     road = np.empty(N_ROAD)
     fill_road_table(p, v_grid, road)
     return d, ratios, eta, w_grid, torque, wot, v_grid, road
-
-
-#: the parameter groups whose slots the source's torque reads (:func:`source_tables`)
-SOURCE_SLOT_OWNERS = ('source', 'engine', 'motor')
-#: source tables by their inputs' bits (:func:`source_tables`), the last few kept
-_SOURCE_TABLES = {}
-_SOURCE_TABLES_KEPT = 8
-_SOURCE_TABLES_LOCK = threading.Lock()
-
-
-@functools.lru_cache(maxsize=1)
-def source_slots() -> np.ndarray:
-    """The indices of the packed parameters of :data:`SOURCE_SLOT_OWNERS` (the layout is
-    complete once the components are imported, as they are here through the kernel)."""
-    return np.array([i for i, name in enumerate(PARAMS.names)
-                     if name.split('.', 1)[0] in SOURCE_SLOT_OWNERS], dtype=np.int64)
-
-
-def source_tables(p, tab, w_grid):
-    """``(torque, wot, monotone)``: :func:`fill_source_tables` on ``w_grid`` x
-    :data:`THROTTLE_GRID` and :func:`table_is_monotone` of its torque table.
-
-    The tables are a function of the source's own parameter slots (:func:`source_slots`),
-    the packed tables ``tab`` and the speed grid only (tested: no other slot moves a cell),
-    so they are computed once per distinct bits of those and copied from then on (a run of
-    the same vehicle with another mass, 72 -> 8 us on FASTSim's Fusion); each call gets its
-    own arrays."""
-    key = (p[source_slots()].tobytes(), tab.tobytes(), w_grid.tobytes(),
-           THROTTLE_GRID.tobytes())
-    with _SOURCE_TABLES_LOCK:
-        known = _SOURCE_TABLES.get(key)
-    if known is None:
-        torque = np.empty((w_grid.size, THROTTLE_GRID.size))
-        wot = np.empty(w_grid.size)
-        fill_source_tables(p, tab, w_grid, THROTTLE_GRID, torque, wot,
-                           np.empty(THROTTLE_GRID.size))
-        known = (torque, wot, table_is_monotone(torque))
-        with _SOURCE_TABLES_LOCK:
-            while len(_SOURCE_TABLES) >= _SOURCE_TABLES_KEPT:
-                _SOURCE_TABLES.pop(next(iter(_SOURCE_TABLES)))
-            _SOURCE_TABLES[key] = known
-    return known[0].copy(), known[1].copy(), known[2]
-
-
-@jit
-def fill_road_table(p, v_grid, road):
-    """The road load at each speed of ``v_grid`` on a flat road, N (3.37)."""
-    for i in range(v_grid.shape[0]):
-        road[i] = road_load.total(p, v_grid[i], 0.0)
 
 
 def set_grade_force(d, grade_force_n):

@@ -51,6 +51,7 @@ from typing import Callable, Dict, Optional, Tuple
 import numpy as np
 
 from vehicle_longdyn.driver import compiled as C
+from vehicle_longdyn.driver.tables import THROTTLE_GRID
 from vehicle_longdyn.driver.trace import TraceReport, trace_report
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
@@ -212,7 +213,7 @@ class Driver:
         self.w_up_max = float(d[C.W_UP_MAX])
         self.brake_max_nm = float(d[C.BRAKE_MAX])
         self.m_neutral = float(d[C.M_NEUTRAL])
-        self._row = np.zeros(C.THROTTLE_GRID.size)
+        self._row = np.zeros(THROTTLE_GRID.size)
         self._cs = np.zeros(C.N_CS)
         self._refs = np.zeros(C.REF_LOOK + int(d[C.N_LOOK]))
         self._look = np.arange(0.0, params.upshift_look_ahead_s + 1e-9, 0.5)
@@ -227,7 +228,7 @@ class Driver:
 
     def throttle_for(self, torque_nm: float, w: float) -> float:
         """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
-        return float(C.throttle_for(self._d, self.w_grid, self.torque_table, C.THROTTLE_GRID,
+        return float(C.throttle_for(self._d, self.w_grid, self.torque_table, THROTTLE_GRID,
                                     float(torque_nm), float(w), self._row))
 
     def engine_speed(self, gear: int, v: float) -> float:
@@ -293,7 +294,7 @@ class Driver:
         C.set_grade_force(self._d, float(grade_force_n))
         throttle, brake, gear = C.control(self._d, self.ratios, self.eta, self.w_grid,
                                           self.torque_table, self.wot_table, self.v_grid,
-                                          self.road_table, C.THROTTLE_GRID, self._row, cs,
+                                          self.road_table, THROTTLE_GRID, self._row, cs,
                                           float(v), int(engaged), r)
         state.integral = float(cs[C.CS_INTEGRAL])
         state.braking = bool(cs[C.CS_BRAKING] > 0.5)
@@ -360,7 +361,7 @@ class Driver:
         refs, times, target = C.ref_rows(self._d, tt, vt, n)
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
-                            C.THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
+                            THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
                             w_eng, g_eng, ctl)
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]

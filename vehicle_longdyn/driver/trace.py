@@ -22,7 +22,7 @@ from typing import Tuple
 
 import numpy as np
 
-from vehicle_longdyn.driver.compiled import interp_walk
+from vehicle_longdyn.driver.interp import interp_walk
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
 from vehicle_longdyn.physics.layout import jit, jit_inline
 

@@ -1,4 +1,5 @@
-"""A config's tables packed once per distinct inputs (issue 13).
+"""Values built once per distinct exact bits of their inputs (issue 13): the package's one
+exact-bits cache.
 
 ``pack`` runs on every ``drive_cycle`` / ``simulate`` call, and the tables it packs (the BSFC
 map's fuel flow, the motor map's losses, the full-load curve's cubic) are pure functions of
@@ -6,6 +7,8 @@ their parameter tuples, which a sweep rarely changes (it changes a mass, a drag 
 :func:`exact_memo` builds each once per distinct exact bits of its inputs (``-0.0`` and
 ``0.0`` are different inputs) and hands out the same immutable values from then on, the last
 :data:`KEPT` of each builder. FASTSim's Fusion: the fuel table 44 -> 14 us per pack.
+:class:`BitsCache` is the store under it, keyed on bytes the caller forms (the driver's source
+tables key on the bytes of their input arrays).
 """
 
 from __future__ import annotations
@@ -13,21 +16,53 @@ from __future__ import annotations
 import array
 import functools
 import threading
+from typing import Callable, Hashable
 
 KEPT = 16
 
 
+class BitsCache:
+    """Values by a key of their inputs' exact bits (bytes, or tuples of bytes), the last
+    ``kept`` stored (the oldest dropped first); safe to share between threads (two threads
+    missing the same key both build it, and the last one's value is kept)."""
+
+    def __init__(self, kept: int = KEPT):
+        if isinstance(kept, bool) or not isinstance(kept, int) or kept < 1:
+            raise ValueError(f'kept = {kept!r} is invalid: allowed an integer >= 1')
+        self.kept = kept
+        self._values = {}
+        self._lock = threading.Lock()
+
+    def get(self, key: Hashable, build: Callable[[], object]):
+        """The value stored for ``key``, else ``build()`` (stored, then returned)."""
+        with self._lock:
+            value = self._values.get(key)
+        if value is None:
+            value = build()
+            with self._lock:
+                while len(self._values) >= self.kept:
+                    self._values.pop(next(iter(self._values)))
+                self._values[key] = value
+        return value
+
+    def clear(self) -> None:
+        with self._lock:
+            self._values.clear()
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
 def exact_memo(builder):
     """``builder(*sequences)`` (numbers -> a 1-D array of numbers) as a tuple of its values,
-    memoized on the exact float64 bits of each argument's numbers.
+    memoized on the exact float64 bits of each argument's numbers (:class:`BitsCache`).
 
     The builder must read its arguments only as float64 numbers (``np.asarray(x, float)``):
     then equal bits are equal inputs. Arguments that are not tuples or lists of numbers (a
     config's tables are tuples) are not memoized (the builder runs; its error, if any, is
     raised as before).
     """
-    cache = {}
-    lock = threading.Lock()
+    cache = BitsCache(KEPT)
 
     @functools.wraps(builder)
     def memo(*sequences):
@@ -37,20 +72,8 @@ def exact_memo(builder):
             key = tuple(array.array('d', seq).tobytes() for seq in sequences)
         except (TypeError, ValueError, OverflowError):
             return tuple(builder(*sequences))
-        with lock:
-            values = cache.get(key)
-        if values is None:
-            values = tuple(builder(*sequences))
-            with lock:
-                while len(cache) >= KEPT:
-                    cache.pop(next(iter(cache)))
-                cache[key] = values
-        return values
+        return cache.get(key, lambda: tuple(builder(*sequences)))
 
-    def cache_clear():
-        with lock:
-            cache.clear()
-
-    memo.cache_clear = cache_clear
-    memo.cache_size = lambda: len(cache)
+    memo.cache_clear = cache.clear
+    memo.cache_size = cache.__len__
     return memo
