@@ -181,16 +181,18 @@ REF_NOW, REF_LAUNCH, REF_PRE0, REF_PRE1, REF_LOOK = range(5)
 
 @jit
 def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs, v,
-            engaged, refs):
+            engaged, refs, k):
     """The control law of one period (the controller's module docstring): throttle, brake
     and gear for measured speed ``v`` and engaged gear ``engaged``, the target samples
-    ``refs`` (:func:`ref_times`); ``cs`` is updated for the next period."""
+    ``refs[k]`` (row ``k`` of :func:`ref_rows`' block: indexed in place, not sliced, which
+    in the driver loop took a reference count per period); ``cs`` is updated for the next
+    period."""
     dtc = d[DT_CTRL]
     r = d[R]
     manual = d[MANUAL] > 0.5
     n_gears = int(d[N_GEARS])
-    e = refs[REF_NOW] - v
-    target_ahead = max(refs[REF_LAUNCH], refs[REF_PRE1])
+    e = refs[k, REF_NOW] - v
+    target_ahead = max(refs[k, REF_LAUNCH], refs[k, REF_PRE1])
     if v < d[STANDSTILL] and target_ahead < d[MOVING]:
         # standstill: neutral, brake held, integrator reset
         cs[CS_INTEGRAL] = 0.0
@@ -202,7 +204,7 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
         return 0.0, d[HOLD_BRAKE], 0
     braking = cs[CS_BRAKING] > 0.5
     gear_cmd = int(cs[CS_GEAR])
-    a_ff = (refs[REF_PRE1] - refs[REF_PRE0]) / dtc
+    a_ff = (refs[k, REF_PRE1] - refs[k, REF_PRE0]) / dtc
     a_cmd = a_ff + d[KP] * e + d[KI] * cs[CS_INTEGRAL]
     g_model = engaged if engaged > 0 else gear_cmd
     if not manual:
@@ -218,11 +220,11 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
         and cs[CS_SINCE_SHIFT] > 0.0
     if manual and not shifting:
         n_look = int(d[N_LOOK])
-        v_max = refs[REF_LOOK]
+        v_max = refs[k, REF_LOOK]
         a_max = -np.inf
         for i in range(1, n_look):
-            a_max = max(a_max, refs[REF_LOOK + i] - refs[REF_LOOK + i - 1])
-            v_max = max(v_max, refs[REF_LOOK + i])
+            a_max = max(a_max, refs[k, REF_LOOK + i] - refs[k, REF_LOOK + i - 1])
+            v_max = max(v_max, refs[k, REF_LOOK + i])
         a_look = a_max / 0.5 if n_look > 1 else 0.0
         force_ahead = m_eq(d, ratios, gear_cmd + 1 if gear_cmd < n_gears else gear_cmd) \
             * a_look + interp_at(v_max, v_grid, road)
@@ -293,7 +295,7 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
             break
         throttle, brake, gear_cmd = control(d, ratios, eta, w_grid, torque, wot, v_grid, road,
                                             thr_grid, row, cs, s[ST.V], engaged_gear(s),
-                                            ref_rows[k])
+                                            ref_rows, k)
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd

@@ -215,7 +215,7 @@ class Driver:
         self.m_neutral = float(d[C.M_NEUTRAL])
         self._row = np.zeros(THROTTLE_GRID.size)
         self._cs = np.zeros(C.N_CS)
-        self._refs = np.zeros(C.REF_LOOK + int(d[C.N_LOOK]))
+        self._refs = np.zeros((1, C.REF_LOOK + int(d[C.N_LOOK])))   # one row of ref_rows'
         self._look = np.arange(0.0, params.upshift_look_ahead_s + 1e-9, 0.5)
 
     # -- vehicle relations --------------------------------------------------------------------
@@ -279,7 +279,7 @@ class Driver:
         """
         p = self.params
         dt = 1.0 / p.control_rate_hz
-        r = self._refs
+        r = self._refs[0]
         r[C.REF_NOW] = ref(t)
         r[C.REF_LAUNCH] = ref(t + p.launch_preview_s)
         r[C.REF_PRE0] = ref(t + p.preview_s)
@@ -295,7 +295,7 @@ class Driver:
         throttle, brake, gear = C.control(self._d, self.ratios, self.eta, self.w_grid,
                                           self.torque_table, self.wot_table, self.v_grid,
                                           self.road_table, THROTTLE_GRID, self._row, cs,
-                                          float(v), int(engaged), r)
+                                          float(v), int(engaged), self._refs, 0)
         state.integral = float(cs[C.CS_INTEGRAL])
         state.braking = bool(cs[C.CS_BRAKING] > 0.5)
         state.gear_cmd = int(cs[C.CS_GEAR])
