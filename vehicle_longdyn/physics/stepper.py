@@ -89,14 +89,21 @@ MAX_GROWTH = 3.0
 #: the output channels (:func:`~vehicle_longdyn.physics.kernel.record`'s columns) a row inside
 #: a macro step takes from the step's end rather than interpolating: tractive force, slip,
 #: acceleration, fuel rate, battery power, front/rear slip, tyre force and normal load
-#: (:func:`_rows_inside` writes each channel by its index; test_result_rows checks the rows
-#: against these two tuples)
+#: (:func:`_rows_inside` takes each channel as :data:`ROW_INSIDE`, derived from these two
+#: tuples, says; test_result_rows checks the rows against them)
 HELD_CHANNELS = (3, 4, 8, 11, 13, 15, 16, 17, 18, 19, 20)
 #: ... and the channels it interpolates linearly: speed, wheel speed, engine speed, distance,
 #: front/rear wheel speed, fuel mass, state of charge (time is the row's own, the gear the
 #: step's, equal at both ends of a smooth step)
 LINEAR_CHANNELS = (1, 2, 5, 7, 9, 10, 12, 14)
 assert sorted(HELD_CHANNELS + LINEAR_CHANNELS + (0, 6)) == list(range(K.N_OUT))
+_HELD, _LINEAR, _START = range(3)
+#: how a row inside a macro step takes each output channel, by index: from
+#: :data:`HELD_CHANNELS` and :data:`LINEAR_CHANNELS` (the one place that says it), the rest
+#: (the time, written by :func:`_rows_inside` itself, and the gear) the start's value;
+#: a constant of the compiled code, so each channel's branch is resolved when it compiles
+ROW_INSIDE = tuple(_HELD if ch in HELD_CHANNELS else _LINEAR if ch in LINEAR_CHANNELS
+                   else _START for ch in range(K.N_OUT))
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
 #: then the counts of accepted macro steps, rejected macro steps and fine steps
@@ -241,6 +248,17 @@ def _copy(src, dst):
         dst[i] = src[i]
 
 
+@jit_inline
+def _inside(how, f, start, end):
+    """A channel's value in a row at the fraction ``f`` of a macro step: ``ROW_INSIDE``'s
+    ``how`` for it (a constant where :func:`_rows_inside` asks: only its branch is compiled)."""
+    if how == _LINEAR:
+        return start + f * (end - start)
+    if how == _HELD:
+        return end
+    return start
+
+
 @jit
 def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
     """The rows of an accepted macro step from ``c`` (step ``done``) to ``s`` (``done + m``)
@@ -249,7 +267,10 @@ def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
     start's), the state at its end. Both ends' channels are read off the states once
     (:func:`~vehicle_longdyn.physics.kernel.channels`, inlined: in registers), the fraction
     of the step a row lies at is divided out once per row, and a row's channels are written
-    before the next row's. Session 7 on Fusion UDDS (A/B in alternating processes): the
+    before the next row's. Each channel is taken as :data:`ROW_INSIDE` says (:func:`_inside`
+    with a constant index: its branch resolved when this compiles, no cost per row; a loop
+    over the channels instead, not unrolled by LLVM, took 2.7 ms more on Fusion UDDS,
+    session 8). Session 7 on Fusion UDDS (A/B in alternating processes): the
     rows 4.21 -> 2.41 ms; channel by channel, each channel a contiguous run, the fraction
     divided out per row and linear channel, took 1.0 ms more, and the ends recorded into a
     scratch block and read back per row (the stores to ``out`` might alias it) 0.7 ms more.
@@ -274,26 +295,26 @@ def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
             for r in range(n_rows, stop):
                 f = (jj - done) / m
                 out[0, r] = float(jj) * dt
-                out[1, r] = a[1] + f * (b[1] - a[1])
-                out[2, r] = a[2] + f * (b[2] - a[2])
-                out[3, r] = b[3]
-                out[4, r] = b[4]
-                out[5, r] = a[5] + f * (b[5] - a[5])
-                out[6, r] = a[6]
-                out[7, r] = a[7] + f * (b[7] - a[7])
-                out[8, r] = b[8]
-                out[9, r] = a[9] + f * (b[9] - a[9])
-                out[10, r] = a[10] + f * (b[10] - a[10])
-                out[11, r] = b[11]
-                out[12, r] = a[12] + f * (b[12] - a[12])
-                out[13, r] = b[13]
-                out[14, r] = a[14] + f * (b[14] - a[14])
-                out[15, r] = b[15]
-                out[16, r] = b[16]
-                out[17, r] = b[17]
-                out[18, r] = b[18]
-                out[19, r] = b[19]
-                out[20, r] = b[20]
+                out[1, r] = _inside(ROW_INSIDE[1], f, a[1], b[1])
+                out[2, r] = _inside(ROW_INSIDE[2], f, a[2], b[2])
+                out[3, r] = _inside(ROW_INSIDE[3], f, a[3], b[3])
+                out[4, r] = _inside(ROW_INSIDE[4], f, a[4], b[4])
+                out[5, r] = _inside(ROW_INSIDE[5], f, a[5], b[5])
+                out[6, r] = _inside(ROW_INSIDE[6], f, a[6], b[6])
+                out[7, r] = _inside(ROW_INSIDE[7], f, a[7], b[7])
+                out[8, r] = _inside(ROW_INSIDE[8], f, a[8], b[8])
+                out[9, r] = _inside(ROW_INSIDE[9], f, a[9], b[9])
+                out[10, r] = _inside(ROW_INSIDE[10], f, a[10], b[10])
+                out[11, r] = _inside(ROW_INSIDE[11], f, a[11], b[11])
+                out[12, r] = _inside(ROW_INSIDE[12], f, a[12], b[12])
+                out[13, r] = _inside(ROW_INSIDE[13], f, a[13], b[13])
+                out[14, r] = _inside(ROW_INSIDE[14], f, a[14], b[14])
+                out[15, r] = _inside(ROW_INSIDE[15], f, a[15], b[15])
+                out[16, r] = _inside(ROW_INSIDE[16], f, a[16], b[16])
+                out[17, r] = _inside(ROW_INSIDE[17], f, a[17], b[17])
+                out[18, r] = _inside(ROW_INSIDE[18], f, a[18], b[18])
+                out[19, r] = _inside(ROW_INSIDE[19], f, a[19], b[19])
+                out[20, r] = _inside(ROW_INSIDE[20], f, a[20], b[20])
                 jj += out_every
             n_rows = stop
     if end % out_every == 0 and n_rows < out.shape[1]:
