@@ -254,6 +254,43 @@ def test_a_pedal_change_is_not_rejected_for_its_own_force_step(sedan):
     assert np.abs(out[7] - fixed.distance_m).max() < 2e-3
 
 
+def _alternating(seconds, low, high, gear):
+    """A pedal cycle switching the throttle between ``low`` and ``high`` every 100 ms."""
+    t = np.arange(0.0, seconds + 1e-9, 0.1)
+    thr = np.where(np.arange(t.size) % 2 == 0, low, high)
+    return vl.PedalCycle(time_s=t, throttle=thr, brake=np.zeros(t.size),
+                         gear=np.full(t.size, gear), road_grade=np.zeros(t.size))
+
+
+def test_a_quiet_stretch_takes_one_step_per_control_period(sedan):
+    """Top gear from 25 m/s, the throttle switched between 20 % and 40 % every 100 ms (the
+    clutch locked, nothing switches). The first step of each period has an error estimate
+    that counts the pedal change (0.5 x 0.1 s x the change of the mean acceleration, up to
+    ~0.4 m/s^2 here, well above stepper.SPEED_TOL): within stepper.QUIET_S (5 s) of the
+    run's start (an event) it shortens the next try, so the periods take 2-4 steps each;
+    after it, it does not, and every period is one 100 ms step (3 steps per period there
+    before). The rows stay within the first-order error of 100 ms steps of the fixed 1 kHz
+    run (test_rows_inside_a_macro_step...: 5 mm/s; the distance within 2 cm of 289 m)."""
+    from vehicle_longdyn.physics import stepper
+    assert stepper.QUIET_S == 5.0
+    cfg = vl.config_from_flat({'initial.speed': 25.0, 'initial.gear': 5}, base=sedan)
+    counts = {}
+    for seconds in (5.0, 6.0, 12.0):
+        out, counts[seconds] = _stepped(cfg, _alternating(seconds, 0.2, 0.4, 5))
+    total = {k: sum(c.values()) for k, c in counts.items()}
+    assert counts[12.0]['rejected'] == 0 and counts[12.0]['fine'] == 0, counts
+    assert total[5.0] >= 2 * 50, total                  # 50 periods, sized by the estimate
+    assert total[12.0] - total[6.0] == 60, total        # 60 periods, one step each
+    fixed = simulate(cfg, _alternating(12.0, 0.2, 0.4, 5), physics_rate_hz=1000.0,
+                     output_rate_hz=100.0)
+    assert np.all(fixed.gear == 5)
+    # the pedal moves the car: it slows at 20 % and gains at 40 %
+    assert fixed.acceleration_m_per_s2.min() < -0.3 and fixed.acceleration_m_per_s2.max() > 0.05
+    assert out.shape[1] == fixed.time_s.size
+    assert np.abs(out[1] - fixed.speed_m_per_s).max() < 5e-3
+    assert np.abs(out[7] - fixed.distance_m).max() < 0.02
+
+
 def test_an_event_is_located_by_bisection(sedan):
     """FASTSim's Fusion (automatic box) at a held 35 % throttle from rest for 40 s: four
     upshifts, each a threshold crossing and an engagement. A step that switched something

@@ -23,7 +23,14 @@ whenever the count is a multiple of ``out_every``, exactly as
   change itself, a force step the tyres follow within their relaxation time and the long
   implicit step takes at its impulse (Fusion UDDS: the steps rejected so had an estimate of
   1.8e-2 m/s, median, against a true local error of 3.5e-5 m/s, the same interval in fine
-  steps from the same checkpoint); it still sizes the next step.
+  steps from the same checkpoint); it still sizes the next step, except in a quiet stretch:
+  :data:`QUIET_S` after the last event (a switch or pending change a macro step was rejected
+  for, a shift in progress, the clutch open or slipping), where it does not shorten the next
+  try (the pedal's own change is most of it there; Fusion UDDS 20,763 -> 19,656 kernel steps).
+  Within :data:`QUIET_S` of an event it still does: the driveline's oscillation after a
+  lock-up or a shift is what it measures there, and the driver's next decision (the upshift
+  after a launch, 3 s later on the sedan) comes within that time (waived after 3 s, one more
+  of the 32 mass-scaled vehicles of bench_speed_scheme moved a shift by a control period).
   Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step (a step that switched something bounds the
   event under these inputs, and the steps after it halve what is left up to the bound; a
@@ -86,6 +93,9 @@ SPEED_TOL = 3e-4
 SPEED_TOL_ACCEPT = 1e-2
 #: largest growth of the next macro step over an accepted one (its error estimate permitting)
 MAX_GROWTH = 3.0
+#: seconds after the last event (module doc) from which the error estimate of a step from a
+#: control period's start no longer shortens the next try (it grows by :data:`MAX_GROWTH`)
+QUIET_S = 5.0
 #: the output channels (:func:`~vehicle_longdyn.physics.kernel.record`'s columns) a row inside
 #: a macro step takes from the step's end rather than interpolating: tractive force, slip,
 #: acceleration, fuel rate, battery power, front/rear slip, tyre force and normal load
@@ -106,8 +116,9 @@ ROW_INSIDE = tuple(_HELD if ch in HELD_CHANNELS else _LINEAR if ch in LINEAR_CHA
                    else _START for ch in range(K.N_OUT))
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
-#: then the counts of accepted macro steps, rejected macro steps and fine steps
-CTL_TRY, CTL_WAIT, CTL_BACKOFF, CTL_MACRO, CTL_REJECTED, CTL_FINE, N_CTL = range(7)
+#: then the counts of accepted macro steps, rejected macro steps and fine steps; the fine
+#: step of the last event (:data:`QUIET_S`)
+CTL_TRY, CTL_WAIT, CTL_BACKOFF, CTL_MACRO, CTL_REJECTED, CTL_FINE, CTL_EVENT, N_CTL = range(8)
 #: longest wait, in fine steps, before a macro step is tried again in a rough stretch
 MAX_BACKOFF = 64.0
 
@@ -361,6 +372,8 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
     clean = False
     start = int(s[ST.NSTEP])
     done = 0
+    if not fixed and (s[ST.TARGET] != ST.NO_TARGET or s[ST.CLUTCH] != ST.CLUTCH_LOCKED):
+        ctl[CTL_EVENT] = start
     while left > 0:
         m = 1
         trial = False
@@ -409,9 +422,13 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
             n_rows = _rows_inside(p, work, s, dt, done, m, out_every, out, n_rows)
             left -= m
             ctl[CTL_MACRO] += 1.0
-            # the next try from this step's error; a step cut short by the end of the
-            # interval (or a shift's engagement) does not shorten it
-            grow = m * _factor(err, MAX_GROWTH)
+            # the next try from this step's error (not from a quiet stretch's first step's:
+            # module doc); a step cut short by the end of the interval (or a shift's
+            # engagement) does not shorten it
+            if done == start and (done - ctl[CTL_EVENT]) * dt > QUIET_S:
+                grow = max(m * MAX_GROWTH, ctl[CTL_TRY])
+            else:
+                grow = m * _factor(err, MAX_GROWTH)
             if m < int(ctl[CTL_TRY]):
                 grow = max(grow, ctl[CTL_TRY])
             ctl[CTL_TRY] = max(min(int(grow), coarse), 2)
@@ -424,6 +441,7 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
         ctl[CTL_REJECTED] += 1.0
         if event:
             bound = done + m
+            ctl[CTL_EVENT] = bound
             if f >= 0.0:
                 # a threshold crossed: step to just before where the driven speed,
                 # linear over the step, crossed it; a prediction that misses is
