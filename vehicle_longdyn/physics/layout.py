@@ -257,30 +257,53 @@ def source_digest() -> str:
     return digest.hexdigest()
 
 
+def cache_stamp(source_dir, physics: str | None = None) -> str:
+    """What numba's cached code of the modules in ``source_dir`` was compiled from: the
+    physics package's :func:`source_digest` (every compiled function embeds the physics it
+    calls), and for a directory outside the physics package (the driver, the nodes) the
+    sources of that directory too. numba re-checks only the file that defines a function,
+    while a function inlines and embeds what it calls from its sibling modules (the driver's
+    loop calls ``driver/interp.py``): a change of any of them must drop the code.
+    ``physics``: the :func:`source_digest` if known."""
+    root = pathlib.Path(__file__).resolve().parent
+    folder = pathlib.Path(source_dir).resolve()
+    physics = source_digest() if physics is None else physics
+    if folder == root or root in folder.parents:
+        return physics
+    digest = hashlib.sha256(physics.encode())
+    for path in sorted(folder.glob('*.py')):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def guard_cache() -> None:
-    """Drop numba's cached code of the physics package if its sources or layout changed."""
+    """Drop numba's cached code of the package's compiled modules if what it was compiled
+    from changed (:func:`cache_stamp`): the physics sources or layout, or for compiled code
+    outside the physics package, the sources of its own directory."""
     if not _JIT:
         return
     if not _STATE['materialized']:     # done when numba is imported (materialize)
         _STATE['guard'] = True
         return
     root = pathlib.Path(__file__).resolve().parent
-    sources = sorted(root.rglob('*.py'))
-    stamp = source_digest()
-    stems = {path.stem for path in sources}
+    physics_stems = {path.stem for path in root.rglob('*.py')}
+    physics = source_digest()
     # compiled code elsewhere (the driver loop) embeds the physics too: guard it as well
-    stems.update(pathlib.Path(fn.py_func.__code__.co_filename).stem for fn in _COMPILED)
-    dirs = set()
+    folders = {}
     for fn in _COMPILED:
         try:
-            dirs.add(pathlib.Path(fn._cache._cache_path))
+            folder = pathlib.Path(fn._cache._cache_path)
         except AttributeError:   # a numba without the attribute: nothing to guard
             continue
-    for folder in dirs:
+        folders.setdefault(folder, pathlib.Path(fn.py_func.__code__.co_filename).parent)
+    for folder, source_dir in folders.items():
         mark = folder / 'vehicle_longdyn_physics.stamp'
         try:
+            stamp = cache_stamp(source_dir, physics)
             if mark.is_file() and mark.read_text() == stamp:
                 continue
+            stems = physics_stems | {path.stem for path in source_dir.glob('*.py')}
             for item in folder.glob('*.nb[ic]'):
                 if item.name.split('.', 1)[0] in stems:
                     item.unlink()
