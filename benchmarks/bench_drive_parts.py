@@ -38,16 +38,17 @@ DATA = ROOT / 'test' / 'data'
 VEHICLES = ('fusion', 'zoe')
 CYCLES = ('udds', 'hwfet')
 MASS_STEP = 2e-6
-#: part -> (module, attribute) of the function the driver calls for it
+#: part -> (module, attribute) of the function the driver calls for it (of several names, the
+#: first the module has: the same part in an older version of the package)
 PARTS = {
     'cycle lookup': (cycles, 'load_speed_cycle'),
     'config -> arrays': (controller, 'pack'),
     'driver tables': (compiled, 'pack_driver'),
     'target samples': (compiled, 'ref_rows'),
     'compiled loop': (compiled, 'drive_loop'),
-    'trace report': (controller, 'trace_report'),
+    'trace report': (controller, ('driven_trace_report', 'trace_report')),
     'pedal cycle': (controller, 'PedalCycle'),
-    'result': (controller, 'result_from_rows'),
+    'result': (controller, ('rows_result', 'result_from_rows')),
 }
 
 
@@ -63,7 +64,9 @@ class Spent:
 
 def instrument(spent):
     """Wrap every part's function to add its thread CPU time to ``spent.parts``."""
-    for part, (module, name) in PARTS.items():
+    for part, (module, names) in PARTS.items():
+        names = (names,) if isinstance(names, str) else names
+        name = next((name for name in names if hasattr(module, name)), names[0])
         fn = getattr(module, name, None)
         if fn is None:
             print(f'  (part {part!r}: {module.__name__}.{name} not found, not measured)')

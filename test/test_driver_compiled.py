@@ -98,31 +98,6 @@ def test_throttle_for_on_a_table_with_plateaus_and_a_dip():
 
 
 @pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
-def test_interp_from_walking_forwards_is_numpy_s_interp_to_the_bit(n):
-    """Many points in non-decreasing order, each from the interval of the point before."""
-    rng = np.random.default_rng(100 + n)
-    for trial in range(10):
-        xp = np.sort(rng.uniform(-5.0, 5.0, n))
-        if n > 3 and trial % 2:
-            xp[1:3] = xp[1]                                   # a tie
-        fp = rng.uniform(-10.0, 10.0, n)
-        x = np.sort(np.concatenate([rng.uniform(-6.0, 6.0, 80), xp, np.nextafter(xp, np.inf),
-                                    np.nextafter(xp, -np.inf), [-np.inf, np.inf]]))
-        with np.errstate(divide='ignore', invalid='ignore'):     # (the tie: numpy's too)
-            slopes = (fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1]) if n > 1 else np.zeros(0)
-        got, j = [], 0
-        for v in x:
-            value, j = IP.interp_from(float(v), j, xp, fp, slopes)
-            got.append(value)
-        _bits_equal(got, np.interp(x, xp, fp))
-        # a NaN, and a point before the last one (searched from the start again)
-        _bits_equal([IP.interp_from(np.nan, 0, xp, fp, slopes)[0]],
-                    [np.interp(np.nan, xp, fp)])
-        _bits_equal([IP.interp_from(float(x[3]), n - 1, xp, fp, slopes)[0]],
-                    [np.interp(x[3], xp, fp)])
-
-
-@pytest.mark.parametrize('n', [1, 2, 3, 5, 40])
 def test_interp_walk_is_numpy_s_interp_to_the_bit(n):
     """An array of points (sorted, unsorted, with NaN and the ends) interpolated in place
     and into another array: numpy's numbers to the bit either way."""

@@ -186,6 +186,29 @@ def test_report_equals_numpy_s_formulas_to_the_bit(seed):
     assert trace_violations(tt, vt, t, v) == rep.violations
 
 
+@pytest.mark.parametrize('seed', range(4))
+def test_a_known_target_gives_the_same_report(seed):
+    """The driver's report with the target at its samples handed in (np.interp's own numbers
+    here) is the report that interpolates it, to the bit, violations included; a target of
+    another length is refused in one line; a target too far off changes the errors (it is
+    used, not recomputed)."""
+    from vehicle_longdyn.driver.trace import driven_trace_report
+    rng = np.random.default_rng(40 + seed)
+    tt = np.cumsum(rng.uniform(0.3, 1.5, 150)) - (0.0, 0.0, 0.7, 2.0)[seed]
+    vt = np.clip(np.cumsum(rng.normal(0.0, 1.0, tt.size)), 0.0, None)
+    t = np.arange(0.0, tt[-1] + 1.0, 0.1)
+    v = np.interp(t, tt, vt) + rng.normal(0.0, 0.6, t.size)
+    rep = trace_report(tt, vt, t, v)
+    assert rep.violation_count > 0
+    assert driven_trace_report(tt, vt, t, v, np.interp(t, tt, vt)) == rep
+    assert driven_trace_report(tt, vt, t, v) == rep
+    off = driven_trace_report(tt, vt, t, v, np.interp(t, tt, vt) + 1.0)
+    assert off.max_error_m_per_s != rep.max_error_m_per_s
+    with pytest.raises(ValueError, match=r'^target_at_times has \(5,\) samples and time_s '
+                       rf'\({t.size},\): allowed one per actual sample$'):
+        driven_trace_report(tt, vt, t, v, np.zeros(5))
+
+
 def _envelope_by_loop(tt, vt, t, tol):
     """The envelope by hand: per sample, the target at both window ends and every knot
     strictly inside the window (a plain loop)."""

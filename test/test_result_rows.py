@@ -9,6 +9,8 @@ channel-major (``out[channel, row]``): every field but the time and the gear is 
 view of it.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -160,3 +162,64 @@ def test_driven_and_replayed_rows_fall_on_the_output_grid(physics_rate_hz):
         # 100 Hz outputs: row k at k / 100 s exactly, from 0 to the last control instant
         np.testing.assert_array_equal(t, k / 100.0)
         assert t[-1] == pytest.approx(120.0)
+
+
+@pytest.mark.parametrize('every, rate_hz, n', [(10, 1000.0, 136901), (1, 1000.0, 5001),
+                                               (7, 999.0, 3000), (3, 50.0, 10)])
+def test_the_driver_s_time_and_gear_pass_is_numpy_s(every, rate_hz, n):
+    """The driver's one pass over the rows for the time and gear columns against numpy's
+    formulas (the grid's ``arange * every / rate``, the gear's astype), to the bit."""
+    from vehicle_longdyn.driver.compiled import grid_columns
+    gear_channel = np.random.default_rng(n).integers(0, 9, n).astype(np.float64)
+    time_s, gear = np.full(n, np.nan), np.full(n, -1, dtype=np.int64)
+    grid_columns(gear_channel, every, rate_hz, time_s, gear)
+    want = np.arange(n, dtype=np.float64)
+    want *= every
+    want /= rate_hz
+    np.testing.assert_array_equal(time_s.view(np.int64), want.view(np.int64))
+    np.testing.assert_array_equal(gear, gear_channel.astype(np.int64))
+    assert time_s[-1] == (n - 1) * every / rate_hz
+
+
+@pytest.mark.parametrize('physics_rate_hz', [None, 1000.0])
+def test_a_drive_s_result_is_result_from_rows_of_its_rows(physics_rate_hz):
+    """The driver's result (time and gear from its own pass) equals result_from_rows of the
+    same rows field by field, to the bit, and its arrays are writeable views of the one block,
+    none sharing another's memory; a block off the grid gets the rows' own times, as
+    result_from_rows gives them."""
+    from vehicle_longdyn.driver.controller import rows_result
+    run = vl.drive_cycle(vl.load_config('sedan'), _udds_start(60.0),
+                         physics_rate_hz=physics_rate_hz)
+    res = run.result
+    block = np.stack([getattr(res, name).astype(np.float64)
+                      for name in _block_fields()])
+    block[0] = np.arange(block.shape[1]) * 10 * 1e-3      # the rows' own (noisy) n dt
+    again = result_from_rows(block, RATE_HZ, res.energy, 10)
+    for name in _block_fields() + ('gear',):
+        got, want = getattr(res, name), getattr(again, name)
+        assert got.dtype == want.dtype and np.array_equal(got, want), name
+        assert got.flags.writeable
+    arrays = [(f.name, getattr(res, f.name)) for f in dataclasses.fields(res)
+              if isinstance(getattr(res, f.name), np.ndarray)]
+    assert len(arrays) == K.N_OUT
+    for i, (name, a) in enumerate(arrays):       # views of one block, none of another's
+        for other, b in arrays[i + 1:]:
+            assert not np.shares_memory(a, b), (name, other)
+    # the block handed over: its time and gear channels become the result's
+    off = block[:, 3:].copy()
+    mine = rows_result(block, RATE_HZ, res.energy, 10)
+    assert np.array_equal(mine.time_s, again.time_s) and np.array_equal(mine.gear, again.gear)
+    assert mine.gear.dtype == np.int64 and np.shares_memory(mine.gear, block)
+    assert np.shares_memory(mine.time_s, block[0])
+    np.testing.assert_array_equal(rows_result(off, RATE_HZ, {}, 10).time_s,
+                                  np.rint(off[0] * RATE_HZ) / RATE_HZ)
+
+
+def _block_fields():
+    """The result's fields in the block's channel order (kernel.record)."""
+    return ('time_s', 'speed_m_per_s', 'wheel_speed_rad_per_s', 'tractive_force_n', 'slip',
+            'engine_speed_rad_per_s', 'gear', 'distance_m', 'acceleration_m_per_s2',
+            'front_wheel_speed_rad_per_s', 'rear_wheel_speed_rad_per_s', 'fuel_rate_g_per_s',
+            'fuel_g', 'battery_power_w', 'battery_soc', 'front_slip', 'rear_slip',
+            'front_tyre_force_n', 'rear_tyre_force_n', 'front_normal_load_n',
+            'rear_normal_load_n')

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from vehicle_longdyn.driver.interp import interp_at, interp_from, interp_on
+from vehicle_longdyn.driver.interp import interp_at, interp_on, interp_walk
 from vehicle_longdyn.driver.tables import fill_road_table, N_ROAD, N_SPEEDS, source_tables
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
@@ -305,6 +305,20 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
 
 
 @jit
+def grid_columns(gear_channel, out_every, physics_rate_hz, time_s, gear):
+    """The result's time and gear columns of output rows on the grid, in one pass: row k's
+    time ``k out_every / physics_rate_hz`` (formed as ``np.arange(n) * out_every /
+    physics_rate_hz`` forms it: an exact whole number over the rate, correctly rounded) into
+    ``time_s``, its gear channel as int64 (numpy's ``astype``: the channel holds whole
+    numbers) into ``gear`` (:func:`~vehicle_longdyn.physics.model.result_from_rows`' two
+    columns, tested to the bit). ``gear`` may be the channel's own memory viewed as int64
+    (each number is read before its place is written)."""
+    for k in range(gear_channel.shape[0]):
+        time_s[k] = float(k * out_every) / physics_rate_hz
+        gear[k] = int(gear_channel[k])
+
+
+@jit
 def speed_cycle_ok(tt, vt):
     """``not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt)) or np.any(vt < 0))``:
     the speed cycle's times increase and its speeds are finite and >= 0, in one pass."""
@@ -323,54 +337,65 @@ def ref_rows(d, tt, vt, n_rows):
     ``target`` its ``REF_NOW`` column (contiguous): ``np.interp`` of the
     cycle at each time formed as the per-period
     :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same numbers to
-    the bit), in one compiled pass (:func:`fill_ref_rows`). Only the samples the control law
+    the bit), in compiled passes (:func:`fill_ref_rows`). Only the samples the control law
     reads: without a manual gearbox (``d[MANUAL]`` 0) no upshift look-ahead, the rows end at
     ``REF_LOOK``."""
     n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
     out = np.empty((n_rows, REF_LOOK + n_look))
-    times, target = np.empty(n_rows), np.empty(n_rows)
+    times, target, scratch = np.empty((3, n_rows))
     # numpy's interpolation slopes, as np.interp computes them for many points
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
-    fill_ref_rows(d, tt, vt, slopes, out, np.zeros(out.shape[1], dtype=np.int64), times, target)
+    fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch)
     return out, times, target
 
 
 @jit
-def fill_ref_rows(d, tt, vt, slopes, out, at, times, target):
+def fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch):
     """:func:`ref_rows` into ``out``, the control instants into ``times`` (``k dt``, as
     ``np.arange(n) * dt`` forms them) and the current target (``out[:, REF_NOW]``) into
-    ``target``: the sample times ``k dt + offset + t0`` of each column
-    (formed as numpy forms ``np.arange(n) * dt + offset + t0``) and ``np.interp``'s number for
-    each (:func:`interp_from`, numpy's precomputed ``slopes``); each column's interval
-    (``at``, scratch) is walked forwards, its times increasing. Without a preview
-    (``d[PREVIEW]`` 0) the preview's column is the current target's: ``t + 0 + t0`` is
-    ``t + t0`` to the bit (``t = k dt >= +0``), the sample is copied; so is the look-ahead's
-    first column (``t + 0 * 0.5 + t0``)."""
+    ``target``, a column at a time: the sample times ``k dt + offset + t0`` of the column
+    (formed as numpy forms ``np.arange(n) * dt + offset + t0``, :func:`_ref_offsets`) into
+    ``target`` (the current target's) or ``scratch``, ``np.interp``'s numbers of them there
+    (:func:`~vehicle_longdyn.driver.interp.interp_walk`, numpy's precomputed ``slopes``), then
+    into the column. Without a preview (``d[PREVIEW]`` 0) the preview's column is the current
+    target's: ``t + 0 + t0`` is ``t + t0`` to the bit (``t = k dt >= +0``), the sample is
+    copied; so is the look-ahead's first column (``t + 0 * 0.5 + t0``). 1.7x the walk of
+    every column per row before the next row (Fusion UDDS, 13,691 rows)."""
     t0 = tt[0]
     dtc = d[DT_CTRL]
-    same_pre0 = d[PREVIEW] == 0.0
-    for k in range(out.shape[0]):
-        t = float(k) * dtc
-        times[k] = t
-        for c in range(out.shape[1]):
-            if c == REF_NOW:
-                x = t + t0
-            elif c == REF_LAUNCH:
-                x = t + d[LAUNCH_PREVIEW] + t0
-            elif c == REF_PRE0:
-                if same_pre0:
-                    out[k, c] = out[k, REF_NOW]
-                    continue
-                x = t + d[PREVIEW] + t0
-            elif c == REF_PRE1:
-                x = t + d[PREVIEW] + dtc + t0
-            elif c == REF_LOOK:
-                out[k, c] = out[k, REF_NOW]
-                continue
-            else:
-                x = t + (c - REF_LOOK) * 0.5 + t0
-            out[k, c], at[c] = interp_from(x, at[c], tt, vt, slopes)
-        target[k] = out[k, REF_NOW]
+    n = out.shape[0]
+    for k in range(n):
+        times[k] = float(k) * dtc
+    for c in range(out.shape[1]):          # REF_NOW (0) first: the copies read it
+        if c == REF_LOOK or (c == REF_PRE0 and d[PREVIEW] == 0.0):
+            for k in range(n):
+                out[k, c] = target[k]
+            continue
+        x = target if c == REF_NOW else scratch
+        a, b = _ref_offsets(d, c)
+        for k in range(n):
+            x[k] = times[k] + a + b + t0
+        interp_walk(x, tt, vt, slopes, x)
+        for k in range(n):
+            out[k, c] = x[k]
+
+
+@jit
+def _ref_offsets(d, c):
+    """``(a, b)`` of column ``c``'s sample times ``t + a + b + t0`` (:func:`fill_ref_rows`),
+    as the per-period control forms them: ``t + t0`` (``t + 0 + 0`` is ``t`` to the bit:
+    ``t >= +0``), ``t + launch preview``, ``t + preview``, ``t + preview + dt``, ``t +
+    0.5 i`` for the look-ahead's sample i (every offset >= 0, so a ``+ 0`` leaves the sum's
+    bits alone)."""
+    if c == REF_NOW:
+        return 0.0, 0.0
+    if c == REF_LAUNCH:
+        return d[LAUNCH_PREVIEW], 0.0
+    if c == REF_PRE0:
+        return d[PREVIEW], 0.0
+    if c == REF_PRE1:
+        return d[PREVIEW], d[DT_CTRL]
+    return float(c - REF_LOOK) * 0.5, 0.0
 
 
 def pack_driver(config, params, p, tab):

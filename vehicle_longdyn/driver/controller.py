@@ -52,12 +52,12 @@ import numpy as np
 
 from vehicle_longdyn.driver import compiled as C
 from vehicle_longdyn.driver.tables import THROTTLE_GRID
-from vehicle_longdyn.driver.trace import TraceReport, trace_report
+from vehicle_longdyn.driver.trace import driven_trace_report, TraceReport
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
 from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_source_speed_rad_per_s,
-                                           pack, result_from_rows)
+                                           on_output_grid, pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
 from vehicle_longdyn.physics.records import (deprecated_aliases, MAX_ABS_GRADE, PedalCycle,
@@ -367,9 +367,13 @@ class Driver:
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(n, grade))
-        report = trace_report(tt - tt[0], vt, times, speed)
+        # the target at the control instants is the trace report's at its samples when the
+        # cycle starts at +0 s (np.interp(times + 0, tt, vt) is np.interp(times, tt - 0, vt))
+        start_zero = tt[0] == 0.0 and math.copysign(1.0, tt[0]) > 0.0
+        report = driven_trace_report(tt - tt[0], vt, times, speed,
+                                     target if start_zero else None)
         energy = energy_terms(self._p, s, stored0)
-        result = result_from_rows(out[:, :rows], rate, energy, every) if every else None
+        result = rows_result(out[:, :rows], rate, energy, every) if every else None
         return DriveResult(pedals=pedals, time_s=times, speed_m_per_s=speed,
                            target_speed_m_per_s=target,
                            engine_speed_rad_per_s=w_eng, gear=g_eng, report=report, energy=energy,
@@ -384,6 +388,20 @@ def drive_cycle(config: VehicleConfig, cycle_time_s, cycle_speed_m_per_s, *,
     (and the simulator's outputs at ``output_rate_hz`` if given)."""
     return Driver(config, params).drive(cycle_time_s, cycle_speed_m_per_s, road_grade,
                                         output_rate_hz=output_rate_hz)
+
+
+def rows_result(block, rate, energy, every) -> SimResult:
+    """:func:`result_from_rows` of a drive's output rows, the block handed over: when the
+    rows are on the output grid (as the loop writes them) their time and gear columns are
+    formed in one compiled pass (:func:`~vehicle_longdyn.driver.compiled.grid_columns`) in
+    the block's own time and gear channels (the gear's as int64 in place of its floats), so
+    every field is a view of the block, none of another's: no new memory to write (Fusion
+    UDDS: two fewer arrays of 1.1 MB)."""
+    if not on_output_grid(block, rate, every):
+        return result_from_rows(block, rate, energy, every)
+    time_s, gear = block[0], block[6].view(np.int64)
+    C.grid_columns(block[6], every, float(rate), time_s, gear)
+    return result_from_rows(block, rate, energy, every, time_s=time_s, gear=gear)
 
 
 def limit_reason(result: DriveResult, start_s: float, end_s: float) -> str:

@@ -2,9 +2,8 @@
 
 numba's ``np.interp`` allocates two arrays per call, and compiled code that runs without
 reference counting (:func:`~vehicle_longdyn.physics.layout.jit`) may not allocate at all:
-:func:`interp_at` interpolates one point (the control law's lookups), :func:`interp_from` one
-of many points visited in non-decreasing order (the driver's target samples) and
-:func:`interp_walk` an array of them (the trace report). Each is numpy's algorithm: its
+:func:`interp_at` interpolates one point (the control law's lookups) and :func:`interp_walk`
+an array of points (the driver's target samples, the trace report). Each is numpy's algorithm: its
 interval (the last ``j`` with ``xp[j] <= x``), its formula, its special cases (one knot, the
 ends, NaN) and its NaN fall-backs, tested against ``np.interp`` to the bit.
 """
@@ -54,30 +53,9 @@ def interp_on(x, j, n, x0, x1, fp):
 
 
 @jit_inline
-def interp_from(x, j, xp, fp, slopes):
-    """``np.interp(x, xp, fp)`` of one of many points ``x`` visited in non-decreasing order,
-    and the interval it lies on: ``(value, j)``. ``j`` is the interval of the point before
-    (0 for the first), walked forwards instead of searched; ``slopes`` are numpy's
-    interpolation slopes ``(fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1])``, which ``np.interp``
-    precomputes for many points. The same number as ``np.interp`` to the bit: its interval
-    (the last with ``xp[j] <= x``), its formula and its special cases (ends, NaN).
-    :func:`interp_walk` does it for an array of points."""
-    n = xp.shape[0]
-    if n == 1 or not xp[0] <= x <= xp[n - 1]:        # outside, or NaN
-        return interp_at(x, xp, fp), j
-    if xp[j] > x:               # (an earlier point than the last: search from the start)
-        j = 0
-    while j + 1 < n and xp[j + 1] <= x:
-        j += 1
-    if j == n - 1:
-        return fp[j], j
-    return _sloped(x, xp[j], xp[j + 1], fp[j], fp[j + 1], slopes[j]), j
-
-
-@jit_inline
 def _sloped(x, x0, x1, f0, f1, slope):
     """numpy's interpolation on the interval ``x0 <= x < x1`` with numpy's ``slope`` of it:
-    ``f0`` at ``x0``, its NaN fall-backs included (:func:`interp_from`, :func:`interp_walk`)."""
+    ``f0`` at ``x0``, its NaN fall-backs included (:func:`interp_walk`)."""
     if x == x0:
         return f0
     res = slope * (x - x0) + f0

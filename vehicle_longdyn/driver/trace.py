@@ -222,17 +222,20 @@ def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_t
 
 
 @jit
-def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, queue_lo, queue_hi):
+def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess, queue_lo,
+          queue_hi):
     """:func:`trace_report`'s numbers of checked arrays in compiled passes (the same to the
     bit as the numpy expressions it replaces): per actual sample the target (``np.interp``,
-    :func:`interp_walk`), the error ``v - target``, the envelope (:func:`_envelope`'s ends of
-    the window, widened by its knots as :func:`_widen_by_knots` does, :func:`_slide`) widened
-    by ``speed_tol``, and the signed excess beyond it (0 inside). Returns the first sample of
-    the largest ``|error|`` and the count of samples outside the band. The target at the
-    windows' ends is interpolated into ``err`` and ``excess`` first (each read before its
-    sample's own number is written there: no scratch of their own)."""
+    :func:`interp_walk`; already in ``target`` if ``known``), the error ``v - target``, the
+    envelope (:func:`_envelope`'s ends of the window, widened by its knots as
+    :func:`_widen_by_knots` does, :func:`_slide`) widened by ``speed_tol``, and the signed
+    excess beyond it (0 inside). Returns the first sample of the largest ``|error|`` and the
+    count of samples outside the band. The target at the windows' ends is interpolated into
+    ``err`` and ``excess`` first (each read before its sample's own number is written there:
+    no scratch of their own)."""
     m = t.shape[0]
-    interp_walk(t, tt, vt, slopes, target)
+    if not known:
+        interp_walk(t, tt, vt, slopes, target)
     va = err
     vb = excess
     for i in range(m):
@@ -270,14 +273,19 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, err, excess, queue_
     return k, n_bad
 
 
-def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s):
-    """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`)."""
+def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s, target=None):
+    """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`);
+    ``target``, if given, is the target at the actual samples (``np.interp(t, tt, vt)``)."""
     m = t.shape[0]
-    target, err, excess = np.empty((3, m))
+    known = target is not None
+    if known:
+        err, excess = np.empty((2, m))
+    else:
+        target, err, excess = np.empty((3, m))
     queues = np.empty((2, tt.size), dtype=np.int64)
     slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
     k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),
-                     target, err, excess, queues[0], queues[1])
+                     target, known, err, excess, queues[0], queues[1])
     return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else ()
 
 
@@ -301,9 +309,32 @@ def trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, *,
                  speed_tol_m_per_s: float = WLTP_SPEED_TOL_M_PER_S,
                  time_tol_s: float = WLTP_TIME_TOL_S) -> TraceReport:
     """RMS and maximum of ``actual - target(t)`` and the trace violations."""
+    return _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+                   speed_tol_m_per_s, time_tol_s)
+
+
+def driven_trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+                        target_at_times=None) -> TraceReport:
+    """:func:`trace_report` at the WLTP tolerances, of a trace whose target at its sample
+    times may be known: ``target_at_times``, if given, is ``np.interp(time_s, target_time_s,
+    target_speed_m_per_s)`` to the bit (the driver's target samples at its control instants)
+    and is not interpolated again; the same report, the same checks."""
+    target = None
+    if target_at_times is not None:
+        target = np.ascontiguousarray(target_at_times, dtype=np.float64)
+        if target.shape != np.shape(time_s):
+            raise ValueError(f'target_at_times has {target.shape} samples and time_s '
+                             f'{np.shape(time_s)}: allowed one per actual sample')
+    return _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+                   WLTP_SPEED_TOL_M_PER_S, WLTP_TIME_TOL_S, target)
+
+
+def _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
+            time_tol_s, target=None) -> TraceReport:
     tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
                             speed_tol_m_per_s, time_tol_s)
-    target, err, k, _, violations = _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s)
+    target, err, k, _, violations = _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s,
+                                                 target)
     return TraceReport(
         rms_error_m_per_s=float(np.sqrt(np.mean(err * err))),
         max_error_m_per_s=float(abs(err[k])), max_error_time_s=float(t[k]),

@@ -254,7 +254,7 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
 
 
 def result_from_rows(out, physics_rate_hz: float, energy: dict,
-                     out_every: int = 0) -> SimResult:
+                     out_every: int = 0, *, time_s=None, gear=None) -> SimResult:
     """A :class:`SimResult` of the kernel's channel-major output block ``out[channel, row]``
     (:func:`kernel.record`, shape ``(N_OUT, rows)``).
 
@@ -264,23 +264,27 @@ def result_from_rows(out, physics_rate_hz: float, energy: dict,
     ``out_every`` > 0 says the rows are every ``out_every`` steps from step 0 (the kernel's
     and the stepper's loops: outputs fall exactly on the output grid); the times are then the
     grid's, the same numbers without a pass over the rows' time channel; a block whose first
-    or last row is not on that grid gets its times from the rows.
+    or last row is not on that grid gets its times from the rows (:func:`on_output_grid`).
+    ``time_s`` and ``gear``, if given, are those two columns as this function forms them,
+    formed by the caller (the driver's one compiled pass over the gear channel,
+    :func:`~vehicle_longdyn.driver.compiled.grid_columns`); they are used as they are.
     """
     if out.ndim != 2 or out.shape[0] != K.N_OUT:
         raise ValueError(f'output block of shape {out.shape} is invalid: allowed '
                          f'({K.N_OUT}, rows), channel-major')
     n = out.shape[1]
-    time_s = None
-    if out_every > 0 and n > 0 and np.rint(out[0, 0] * physics_rate_hz) == 0.0 \
-            and np.rint(out[0, n - 1] * physics_rate_hz) == (n - 1) * out_every:
-        time_s = np.arange(n, dtype=np.float64)
-        time_s *= out_every
-        time_s /= physics_rate_hz
     if time_s is None:
-        time_s = np.rint(out[0] * physics_rate_hz) / physics_rate_hz
+        if on_output_grid(out, physics_rate_hz, out_every):
+            time_s = np.arange(n, dtype=np.float64)
+            time_s *= out_every
+            time_s /= physics_rate_hz
+        else:
+            time_s = np.rint(out[0] * physics_rate_hz) / physics_rate_hz
+    if gear is None:
+        gear = out[6].astype(np.int64)
     return SimResult(time_s=time_s, speed_m_per_s=out[1], wheel_speed_rad_per_s=out[2],
                      tractive_force_n=out[3], slip=out[4], engine_speed_rad_per_s=out[5],
-                     gear=out[6].astype(np.int64), distance_m=out[7],
+                     gear=gear, distance_m=out[7],
                      acceleration_m_per_s2=out[8], front_wheel_speed_rad_per_s=out[9],
                      rear_wheel_speed_rad_per_s=out[10], energy=energy,
                      fuel_rate_g_per_s=out[11], fuel_g=out[12],
@@ -288,6 +292,16 @@ def result_from_rows(out, physics_rate_hz: float, energy: dict,
                      front_slip=out[15], rear_slip=out[16],
                      front_tyre_force_n=out[17], rear_tyre_force_n=out[18],
                      front_normal_load_n=out[19], rear_normal_load_n=out[20])
+
+
+def on_output_grid(out, physics_rate_hz: float, out_every: int) -> bool:
+    """True if ``out_every`` > 0 and the block's first and last rows are at steps 0 and
+    ``(rows - 1) out_every`` (rows every ``out_every`` steps from step 0, as the kernel's,
+    the stepper's and the driver's loops write them): its times are then the grid's,
+    ``k out_every / physics_rate_hz`` (:func:`result_from_rows`)."""
+    n = out.shape[1]
+    return bool(out_every > 0 and n > 0 and np.rint(out[0, 0] * physics_rate_hz) == 0.0
+                and np.rint(out[0, n - 1] * physics_rate_hz) == (n - 1) * out_every)
 
 
 def constant_inputs(duration_s: float, *, throttle=0.0, brake=0.0, gear=0,
