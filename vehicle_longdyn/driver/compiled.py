@@ -10,9 +10,9 @@ writes when it replays the pedal cycle, to the bit). Plain Python when numba is 
 ``VEHICLE_LONGDYN_JIT=0`` (same numbers). The control law allocates nothing (its lookups are
 :mod:`~vehicle_longdyn.driver.interp`'s ``np.interp`` without the two arrays numba's allocates
 per call; the throttle map is inverted by bisection on the blended row, :func:`throttle_for`)
-and runs without reference counting; :func:`drive_loop` allocates its scratch arrays once
-(:func:`~vehicle_longdyn.physics.layout.jit_alloc`). The vehicle's tables it reads are built
-in :mod:`~vehicle_longdyn.driver.tables`.
+and runs without reference counting, and so does :func:`drive_loop` (its caller allocates
+its scratch arrays), which inlines the control law (:func:`_control_inline`). The vehicle's
+tables it reads are built in :mod:`~vehicle_longdyn.driver.tables`.
 """
 
 import math
@@ -24,7 +24,7 @@ from vehicle_longdyn.driver.tables import fill_road_table, N_ROAD, N_SPEEDS, sou
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
-from vehicle_longdyn.physics.layout import guard_cache, jit, jit_alloc
+from vehicle_longdyn.physics.layout import guard_cache, jit, jit_inline
 
 STANDSTILL_M_PER_S = 0.05
 MOVING_TARGET_M_PER_S = 0.01
@@ -186,7 +186,17 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
     and gear for measured speed ``v`` and engaged gear ``engaged``, the target samples
     ``refs[k]`` (row ``k`` of :func:`ref_rows`' block: indexed in place, not sliced, which
     in the driver loop took a reference count per period); ``cs`` is updated for the next
-    period."""
+    period. A compiled call of :func:`_control_inline`, which :func:`drive_loop` inlines."""
+    return _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row,
+                           cs, v, engaged, refs, k)
+
+
+@jit_inline
+def _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs, v,
+                    engaged, refs, k):
+    """:func:`control`'s body, inlined into :func:`drive_loop` (its other caller is the
+    per-period ``Driver.control``): a call passed its 13 arrays as 91 machine words per
+    control period."""
     dtc = d[DT_CTRL]
     r = d[R]
     manual = d[MANUAL] > 0.5
@@ -272,19 +282,25 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
     return throttle, brake, gear_cmd
 
 
-@jit_alloc
+@jit
 def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, cs,
                ref_rows, n_ctrl, per, dt, coarse, grade, out_every, out, thr, brk, gears, speed,
-               w_eng, g_eng, ctl):
+               w_eng, g_eng, ctl, row, work):
     """Drive the speed cycle for ``n_ctrl`` control periods of ``per`` physics
     steps of ``dt`` from the control memory ``cs``; pedals into thr/brk/gears,
     control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
     into the channel-major ``out`` (``(N_OUT, rows)``, :func:`~vehicle_longdyn.physics.kernel.
     record`); ``coarse`` > 1 lets the physics take error-controlled steps of up to ``coarse``
     steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
-    of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`)."""
-    row = np.zeros(thr_grid.shape[0])
-    work = np.empty_like(s)
+    of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`);
+    ``row`` is scratch of the throttle grid's size, ``work`` of the state's.
+
+    Compiled without reference counting (the scratch arrays come from the caller: a
+    reference-counted loop counted every array the inlined control law touched; the control
+    law inlined into it then took 1.4 ms more on Fusion UDDS, session 8) and with the control
+    law inlined (:func:`_control_inline`: a call passed 13 arrays, 91 machine words, per
+    period; inlined, Fusion UDDS drive_loop 8.56 -> 8.14 ms thread CPU, median of 4
+    alternating processes x 21 calls, load 5)."""
     K.record(p, s, dt, out, 0)
     n_rows = 1
     for k in range(n_ctrl + 1):
@@ -293,9 +309,9 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
         g_eng[k] = engaged_gear(s)
         if k == n_ctrl:
             break
-        throttle, brake, gear_cmd = control(d, ratios, eta, w_grid, torque, wot, v_grid, road,
-                                            thr_grid, row, cs, s[ST.V], engaged_gear(s),
-                                            ref_rows, k)
+        throttle, brake, gear_cmd = _control_inline(d, ratios, eta, w_grid, torque, wot,
+                                                    v_grid, road, thr_grid, row, cs, s[ST.V],
+                                                    engaged_gear(s), ref_rows, k)
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd

@@ -363,7 +363,7 @@ class Driver:
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
                             THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
-                            w_eng, g_eng, ctl)
+                            w_eng, g_eng, ctl, np.zeros(THROTTLE_GRID.size), np.empty_like(s))
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
                             road_grade=np.full(n, grade))
