@@ -7,8 +7,8 @@ run a new mass (perturbed per run and per round, so nothing is cached between ca
 driven cycle (``drive_cycles``, the public API as the issue times it: the cycle by its name, no
 physics rate) and the replay of the driven pedals (``simulate_many``, refined steps). Both
 thread counts are warmed up first (the threads run numba's code, which is loaded on the first
-batch), and the results of one batch are dropped before the next starts (each batch allocates
-its own output blocks, as a user's batch does).
+batch), and the results of one batch are dropped before the next starts (a sweep that keeps
+one batch at a time; each batch's results are its own memory).
 
 Printed per thread count: the median wall time of a batch and every round's, the ratio of the
 medians and the median of the rounds' own ratios (goal >= 1.8x on 2 cores), and, per run: the
@@ -212,7 +212,7 @@ def compare(label, make_batch, runs, rounds, threads, clock, wait=0.0):
     """A B A B ... of 1 and ``threads`` workers, each batch on new configs; print the figures.
 
     ``make_batch()`` returns a function of the worker count that runs one batch (its configs
-    made outside the timed region). Returns the last output of each thread count.
+    made outside the timed region). Returns the output of the last batch.
     """
     figures = {1: [], threads: []}
     outputs = {}
@@ -222,7 +222,8 @@ def compare(label, make_batch, runs, rounds, threads, clock, wait=0.0):
             waited += wait_quiet(wait)
         for workers in (1, threads):
             batch = make_batch()
-            outputs.pop(workers, None)      # the last batch's blocks freed before this one
+            outputs.clear()                 # the last batch's results dropped before this one
+            out = None
             out, fig = timed_batch(batch, workers, clock)
             assert fig['runs'] == runs, (fig['runs'], runs)
             figures[workers].append(fig)

@@ -56,6 +56,7 @@ from vehicle_longdyn.driver.trace import driven_trace_report, TraceReport
 from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics.blocks import output_block
 from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_source_speed_rad_per_s,
                                            on_output_grid, pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
@@ -353,8 +354,8 @@ class Driver:
         gears, g_eng = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
         speed, w_eng = np.empty(n), np.empty(n)
         # channel-major (kernel.record), every row handed out is written (out[:, :rows]): no
-        # zeroing pass over ~23 MB for UDDS
-        out = np.empty((K.N_OUT, n_ctrl * per // every + 1 if every else 1))
+        # zeroing pass over ~23 MB for UDDS; memory of a block no result uses any more
+        out = output_block(K.N_OUT, n_ctrl * per // every + 1 if every else 1)
         ctl = stepper.control_memory(coarse)
         # (the last row: the target at the end; the control instants np.arange(n) * dt_ctrl;
         # the target np.interp(times + tt[0], tt, vt), to the bit)

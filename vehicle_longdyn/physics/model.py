@@ -31,6 +31,7 @@ from vehicle_longdyn.physics import actuators, battery, components, electrical, 
 from vehicle_longdyn.physics import kernel as K, road_load, sources, tyres
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import vehicle as VH
+from vehicle_longdyn.physics.blocks import output_block
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics import stepper
 from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
@@ -240,7 +241,7 @@ def simulate(config: VehicleConfig, cycle: PedalCycle, *, physics_rate_hz: float
     p, tab = pack(config)
     s = initial_state(p, tab)
     stored0 = K.system_energy(p, s)
-    out = np.zeros((K.N_OUT, n_rows))
+    out = output_block(K.N_OUT, n_rows)         # every row handed out is written
     coarse = coarse_steps(max_step_s, physics_rate_hz)
     if coarse > 1:
         ctl = stepper.control_memory(coarse)

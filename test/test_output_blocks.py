@@ -1,0 +1,160 @@
+"""The recycled output blocks (issue 13, ``physics/blocks.py``): a block is handed out again only
+once no array refers to it, runs on recycled memory equal runs on fresh memory bit for bit, and
+what is kept stays within its bounds. The oracle is numpy itself (``np.shares_memory``, the data
+addresses) and the serial runs on fresh memory."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import vehicle_longdyn as vl
+from vehicle_longdyn.physics import blocks
+from vehicle_longdyn.physics.kernel import N_OUT
+
+ROWS = 136_901          # UDDS at 100 Hz: 23 MB
+
+
+@pytest.fixture(autouse=True)
+def empty_pool():
+    blocks.release()
+    yield
+    blocks.release()
+
+
+def address(a):
+    return a.__array_interface__['data'][0]
+
+
+def test_a_block_is_a_contiguous_float64_array_on_a_huge_page_boundary():
+    out = blocks.output_block(N_OUT, ROWS)
+    assert out.shape == (N_OUT, ROWS) and out.dtype == np.float64
+    assert out.flags.c_contiguous and out.flags.writeable and out.flags.aligned
+    assert address(out) % blocks.HUGE_PAGE == 0
+    out[...] = 1.5                      # all of it is usable memory
+    assert blocks.kept_bytes() >= out.nbytes
+    before = blocks.kept_bytes()
+    small = blocks.output_block(N_OUT, 100)        # below MIN_BYTES: np.empty, not kept
+    assert small.shape == (N_OUT, 100) and small.flags.c_contiguous
+    assert blocks.kept_bytes() == before
+    del out
+    before = blocks.kept_bytes()
+    blocks.output_block(N_OUT, 1000)
+    assert blocks.kept_bytes() == before
+
+
+@pytest.mark.parametrize('keep', ['row', 'slice', 'memoryview', 'view of a view'])
+def test_a_block_something_refers_to_is_never_handed_out_again(keep):
+    out = blocks.output_block(N_OUT, ROWS)
+    out[...] = 7.0
+    first = address(out)
+    if keep == 'row':
+        kept = out[3]
+    elif keep == 'slice':
+        kept = out[:, 10:20]
+    elif keep == 'memoryview':
+        kept = memoryview(out[5])
+    else:
+        kept = out[2:4][1][::7]
+    del out
+    again = blocks.output_block(N_OUT, ROWS)
+    target = np.asarray(kept)
+    assert not np.shares_memory(again, target)
+    again[...] = -1.0
+    assert target.size > 0 and np.all(target == 7.0)
+    del kept, target
+    assert address(again) != first
+    assert address(blocks.output_block(N_OUT, ROWS)) == first      # now it is free
+
+
+def test_a_block_nothing_refers_to_is_reused_and_the_runs_differ_in_nothing():
+    out = blocks.output_block(N_OUT, ROWS)
+    first = address(out)
+    del out
+    assert address(blocks.output_block(N_OUT, ROWS)) == first         # dropped at once
+    # a block much larger than the request is not used for it, nor one too small
+    big = blocks.output_block(N_OUT, ROWS)
+    big_at = address(big)
+    del big
+    smaller = blocks.output_block(N_OUT, ROWS // 2)
+    assert address(smaller) != big_at
+    larger = blocks.output_block(N_OUT, 2 * ROWS)
+    assert address(larger) != big_at and not np.shares_memory(larger, smaller)
+
+
+def test_what_is_kept_stays_within_its_bounds(monkeypatch):
+    block_bytes = blocks.output_block(N_OUT, ROWS).nbytes
+    blocks.release()
+    monkeypatch.setattr(blocks, 'MAX_KEPT_BYTES', 3 * block_bytes + blocks.HUGE_PAGE * 3)
+    live = [blocks.output_block(N_OUT, ROWS) for _ in range(6)]
+    assert blocks.kept_bytes() <= blocks.MAX_KEPT_BYTES
+    assert len({address(a) for a in live}) == 6          # the ones let go live on
+    for a, b in zip(live, live[1:]):
+        assert not np.shares_memory(a, b)
+    del live
+    clock = [1000.0]
+    monkeypatch.setattr(blocks.time, 'monotonic', lambda: clock[0])
+    blocks.release()
+    blocks.output_block(N_OUT, ROWS)
+    clock[0] += blocks.MAX_IDLE_S - 1.0
+    blocks.output_block(N_OUT, 1000)
+    assert blocks.kept_bytes() > 0                       # not idle for long enough yet
+    clock[0] += blocks.MAX_IDLE_S + 1.0                  # idle for longer than allowed
+    blocks.output_block(N_OUT, 1000)                       # any call lets the idle ones go
+    assert blocks.kept_bytes() == 0
+
+
+def test_threads_never_share_a_block_in_use():
+    errors = []
+    rows = (blocks.MIN_BYTES // 8) // N_OUT + 1000
+
+    def work(tag):
+        for _ in range(40):
+            out = blocks.output_block(N_OUT, rows)
+            out[...] = tag
+            for _ in range(3):
+                np.sqrt(out[:, :5000])          # something else runs meanwhile
+            if not np.all(out == tag):
+                errors.append(tag)
+            del out
+
+    threads = [threading.Thread(target=work, args=(float(k),)) for k in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert errors == []
+
+
+def test_runs_on_recycled_blocks_equal_runs_on_fresh_memory():
+    config = vl.load_config('sedan')
+    other = vl.config_from_flat({'vehicle.mass': config.vehicle.mass_kg + 200.0}, base=config)
+
+    def copy(result):
+        return {k: np.array(result[k]) for k in result.keys()}, dict(result.energy)
+
+    fresh = vl.drive_cycle(config, 'udds')
+    want = copy(fresh.result)
+    fields = [fresh.result[k] for k in fresh.result.keys()]
+    for a in range(len(fields)):           # the fields of one result do not alias each other
+        for b in range(a):
+            assert not np.shares_memory(fields[a], fields[b])
+    del fields
+    held = vl.drive_cycle(other, 'udds')   # while the first is alive: other memory
+    for k in held.result.keys():
+        assert not np.shares_memory(held.result[k], fresh.result[k])
+    at = address(fresh.result['speed_m_per_s'])
+    del fresh
+    again = vl.drive_cycle(config, 'udds')  # on the first run's block
+    assert address(again.result['speed_m_per_s']) == at
+    got = copy(again.result)
+    assert list(got[0]) == list(want[0])
+    for k in want[0]:
+        np.testing.assert_array_equal(got[0][k], want[0][k], err_msg=k)
+    assert got[1] == want[1]
+    pedals = again.pedals
+    sim_fresh = copy(vl.simulate(config, pedals))
+    sim_again = copy(vl.simulate(config, pedals))
+    for k in sim_fresh[0]:
+        np.testing.assert_array_equal(sim_again[0][k], sim_fresh[0][k], err_msg=k)
+    assert sim_again[1] == sim_fresh[1]

@@ -1,0 +1,105 @@
+"""The output blocks of long runs, recycled once no result refers to them (issue 13).
+
+A run's output rows are one channel-major float64 block (``(N_OUT, rows)``, 23 MB for UDDS at
+100 Hz), and every field of its :class:`~vehicle_longdyn.physics.records.SimResult` is a view of
+it. Memory fresh from the operating system costs a page fault per page and the kernel's
+zeroing of it before the run can write a row: measured on the project's 2-core VM in batches of
+10 ``drive_cycle`` runs of FASTSim's Fusion on UDDS, each batch's results dropped before the
+next (glibc had handed the freed blocks back to the system), ~1,250 page faults per run and
+15.0 ms of thread CPU, 11.7 ms with this module (``bench_batch``, alternating processes); in
+``simulate_many`` on 2 threads (whose arenas glibc trims) 1.2x the CPU of a run on 1 thread,
+1.0x with it. :func:`output_block` hands out a block whose memory an earlier run's block had,
+once no array refers to that block any more, so a program that drops its results (one batch
+after another, a sweep) pays the fresh memory once.
+
+What it keeps: blocks no result uses, at most :data:`MAX_KEPT_BYTES` of them, each for at most
+:data:`MAX_IDLE_S` after it was last handed out (checked on every call). A block a result
+still uses is never handed out again: a block is free when the pool's own list is its only
+reference (every view of it, every result field, refers to it). Blocks start on a 2 MiB boundary
+so that transparent huge pages back all of them (numpy asks for them on large arrays): a dozen
+faults for a UDDS block instead of ~500.
+"""
+
+import sys
+import threading
+import time
+
+import numpy as np
+
+HUGE_PAGE = 2 << 20
+"""Bytes: blocks start on this boundary."""
+MIN_BYTES = 4 << 20
+"""Smaller blocks are plain ``np.empty`` (numpy's own cache and malloc serve them well)."""
+MAX_KEPT_BYTES = 256 << 20
+"""At most this much memory of blocks is kept for reuse (free or not)."""
+MAX_IDLE_S = 30.0
+"""A kept block not handed out for this long is let go."""
+MAX_SLACK = 1.25
+"""A free block is reused for a run needing at least 1 / MAX_SLACK of the size it was made for."""
+
+_LOCK = threading.Lock()
+# [owner, start, last handed out]: ``owner`` the array that owns the memory (every view of it
+# refers to it, numpy collapses a view of a view to its owner), the block's first element at
+# ``owner[start]`` (a 2 MiB boundary); oldest first
+_KEPT = []
+
+
+def output_block(channels: int, rows: int) -> np.ndarray:
+    """An uninitialised C-contiguous float64 block ``(channels, rows)``, like ``np.empty``.
+
+    Large blocks come from a kept block no array refers to any more (its old contents left in
+    place: the caller writes every element it hands out), else from new memory starting on a
+    2 MiB boundary.
+    """
+    n = channels * rows
+    now = time.monotonic()
+    with _LOCK:
+        _trim(now)
+        if n * 8 < MIN_BYTES:
+            return np.empty((channels, rows))
+        entry = _take(n, now)
+        if entry is None:
+            owner = np.empty(n + HUGE_PAGE // 8)
+            entry = [owner, (-owner.ctypes.data % HUGE_PAGE) // 8, now]
+            _KEPT.append(entry)
+            _trim(now)
+        owner, start, _ = entry
+        return owner[start:start + n].reshape(channels, rows)
+
+
+def kept_bytes() -> int:
+    """The memory of the blocks kept now (free or in use), bytes."""
+    with _LOCK:
+        return sum(entry[0].nbytes for entry in _KEPT)
+
+
+def release() -> None:
+    """Forget every kept block (the ones in use live on with their results)."""
+    with _LOCK:
+        _KEPT.clear()
+
+
+def _free(index: int) -> bool:
+    # the list entry is the owner's only reference (getrefcount counts its own argument)
+    return sys.getrefcount(_KEPT[index][0]) == 2
+
+
+def _take(n: int, now: float):
+    for i in range(len(_KEPT)):
+        made_for = _KEPT[i][0].size - HUGE_PAGE // 8      # the n it was made for
+        if made_for <= MAX_SLACK * n and n <= _KEPT[i][0].size - _KEPT[i][1] and _free(i):
+            entry = _KEPT.pop(i)
+            entry[2] = now
+            _KEPT.append(entry)
+            return entry
+    return None
+
+
+def _trim(now: float) -> None:
+    total = sum(entry[0].nbytes for entry in _KEPT)
+    i = 0
+    while i < len(_KEPT):
+        if total > MAX_KEPT_BYTES or now - _KEPT[i][2] > MAX_IDLE_S:
+            total -= _KEPT.pop(i)[0].nbytes
+        else:
+            i += 1
