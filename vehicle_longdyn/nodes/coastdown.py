@@ -73,7 +73,8 @@ machine sees the messages in publication order.  Publisher and node must share a
 clock (one host, or synchronised hosts).
 
 Ctrl-C or SIGTERM at any moment: the run in progress is marked partial (marker and metadata),
-the bag is closed (MCAP summary and metadata.yaml written) and the node exits 0.
+ending at its last speed sample received; the bag is closed (MCAP summary and metadata.yaml
+written) and the node exits 0.
 """
 
 from __future__ import annotations
@@ -439,7 +440,13 @@ class CoastdownNode(Node):
         self._closing = True                # record what is held, decide nothing more
         if self._bag.is_open:
             self._flush(everything=True)
-        for action in self.procedure.interrupt(self._last_ns):
+        # The run ends at its last speed sample: what the bag holds of it, and the instant
+        # of the speed the marker gives. A node that fell behind a fast sim (a stall) may
+        # have samples still in transit when the signal comes; those are not in the bag, and
+        # the run does not claim them (its end would be the newest stamp of any topic,
+        # such as the node's own commands).
+        end_ns = self._last_ns if self._last_speed_ns is None else self._last_speed_ns
+        for action in self.procedure.interrupt(end_ns):
             if isinstance(action, Marker):
                 self._marker(action)
         if self._ended_by is None:
