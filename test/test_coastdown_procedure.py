@@ -149,6 +149,16 @@ def test_interrupt_and_fail_mark_the_open_run_partial():
     assert out == [Finished('error: sim gone', failed=True)]
 
 
+def test_an_interrupt_gives_the_partial_marker_the_speed_of_its_instant():
+    # the node hands over its last speed sample (one it recorded but did not decide on)
+    proc = CoastdownProcedure(ProcedureSettings())
+    proc.ready(0)
+    drive(proc, 0.0, 0.0)
+    (marker,) = proc.interrupt(9, 17.25)
+    assert (marker.time_ns, marker.speed_m_per_s) == (9, 17.25)
+    assert proc.runs[0].end_ns == 9
+
+
 @pytest.mark.parametrize('value', [math.nan, math.inf])
 def test_a_non_finite_speed_is_ignored(value):
     proc = CoastdownProcedure(ProcedureSettings())

@@ -126,6 +126,19 @@ def test_threads_never_share_a_block_in_use():
     assert errors == []
 
 
+def poison_free_blocks(rows):
+    """Fill every free kept block of ``rows`` rows with NaN (each taken in turn, all held
+    until the pool has to make new memory) and free them again: a run on one of them that left
+    an element unwritten shows a NaN. Returns a test of an array's being in one of them."""
+    held = []
+    before = blocks.kept_bytes()
+    while not held or blocks.kept_bytes() == before:
+        held.append(blocks.output_block(N_OUT, rows))
+        held[-1][...] = np.nan
+    spans = [(address(block), address(block) + block.nbytes) for block in held]
+    return lambda a: any(lo <= address(a) < hi for lo, hi in spans)
+
+
 def test_runs_on_recycled_blocks_equal_runs_on_fresh_memory():
     config = vl.load_config('sedan')
     other = vl.config_from_flat({'vehicle.mass': config.vehicle.mass_kg + 200.0}, base=config)
@@ -133,7 +146,11 @@ def test_runs_on_recycled_blocks_equal_runs_on_fresh_memory():
     def copy(result):
         return {k: np.array(result[k]) for k in result.keys()}, dict(result.energy)
 
+    # compiled first: a block's idle time counts from its hand-out, and a first compile on a
+    # cold cache can take longer than MAX_IDLE_S between two hand-outs below
+    vl.drive_cycle(config, 'udds')
     fresh = vl.drive_cycle(config, 'udds')
+    rows = fresh.result['speed_m_per_s'].size
     want = copy(fresh.result)
     fields = [fresh.result[k] for k in fresh.result.keys()]
     for a in range(len(fields)):           # the fields of one result do not alias each other
@@ -145,8 +162,9 @@ def test_runs_on_recycled_blocks_equal_runs_on_fresh_memory():
         assert not np.shares_memory(held.result[k], fresh.result[k])
     at = address(fresh.result['speed_m_per_s'])
     del fresh
-    again = vl.drive_cycle(config, 'udds')  # on the first run's block
-    assert address(again.result['speed_m_per_s']) == at
+    poisoned = poison_free_blocks(rows)
+    again = vl.drive_cycle(config, 'udds')  # on a recycled block (NaN in every element)
+    assert address(again.result['speed_m_per_s']) == at and poisoned(again.result['time_s'])
     got = copy(again.result)
     assert list(got[0]) == list(want[0])
     for k in want[0]:
@@ -154,7 +172,13 @@ def test_runs_on_recycled_blocks_equal_runs_on_fresh_memory():
     assert got[1] == want[1]
     pedals = again.pedals
     sim_fresh = copy(vl.simulate(config, pedals))
-    sim_again = copy(vl.simulate(config, pedals))
+    poisoned = poison_free_blocks(sim_fresh[0]['speed_m_per_s'].size)
+    sim = vl.simulate(config, pedals)
+    assert poisoned(sim['speed_m_per_s'])
+    sim_again = copy(sim)
+    del sim
     for k in sim_fresh[0]:
         np.testing.assert_array_equal(sim_again[0][k], sim_fresh[0][k], err_msg=k)
     assert sim_again[1] == sim_fresh[1]
+    for k in sim_again[0]:          # no element left as the poison (NaN equals NaN above)
+        assert np.all(np.isfinite(sim_again[0][k])) and np.all(np.isfinite(got[0][k])), k

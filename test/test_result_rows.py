@@ -6,7 +6,8 @@ loops write) from the grid instead of from a pass over the rows' time channel; t
 times must be exactly those of the rows, ``rint(t * rate) / rate``, the hand figure of each
 row's step count over the rate, for fixed and refined steps alike. The block is
 channel-major (``out[channel, row]``): every field but the time and the gear is a contiguous
-view of it.
+view of it (a drive's result, ``driver.controller.rows_result``, forms those two in the block's
+own time and gear channels: then every field is).
 """
 
 import dataclasses

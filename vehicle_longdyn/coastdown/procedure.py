@@ -285,8 +285,13 @@ class CoastdownProcedure:
         self._enter(Phase.DONE, now_ns)
         return out + [Finished('error: ' + ' '.join(str(reason).split()), failed=True)]
 
-    def interrupt(self, now_ns: int) -> list:
-        """Ctrl-C / SIGTERM: the run in progress is partial; nothing more is decided."""
+    def interrupt(self, now_ns: int, speed_m_per_s: Optional[float] = None) -> list:
+        """Ctrl-C / SIGTERM: the run in progress is partial; nothing more is decided.
+
+        ``speed_m_per_s``: the speed at ``now_ns`` when the caller has samples this machine
+        did not see (the partial marker gives it with its time)."""
+        if speed_m_per_s is not None:
+            self.speed = float(speed_m_per_s)
         out = self._mark_partial(now_ns)
         self._enter(Phase.DONE, now_ns)
         return out

@@ -172,6 +172,7 @@ class CoastdownNode(Node):
         self._stamper = ClockStamper(CLOCK_HISTORY)
         self._grid = {'speed_samples': 0, 'gaps': 0, 'doubled_stamps': 0}
         self._last_speed_ns: Optional[int] = None
+        self._last_speed: Optional[float] = None     # its value, m/s
         self._speed_step_ns: Optional[int] = None
         self._grid_warn = Throttle(WARN_PERIOD_S)
         if self._use_sim_time:
@@ -256,6 +257,7 @@ class CoastdownNode(Node):
             return      # kept as received (the bag is a recording); never used for decisions
         if name == 'speed':
             self._check_grid(stamp_ns)
+            self._last_speed = float(value)
         if self._closing:
             return
         if name == 'speed':
@@ -445,8 +447,11 @@ class CoastdownNode(Node):
         # have samples still in transit when the signal comes; those are not in the bag, and
         # the run does not claim them (its end would be the newest stamp of any topic,
         # such as the node's own commands).
-        end_ns = self._last_ns if self._last_speed_ns is None else self._last_speed_ns
-        for action in self.procedure.interrupt(end_ns):
+        if self._last_speed_ns is None:
+            actions = self.procedure.interrupt(self._last_ns)
+        else:
+            actions = self.procedure.interrupt(self._last_speed_ns, self._last_speed)
+        for action in actions:
             if isinstance(action, Marker):
                 self._marker(action)
         if self._ended_by is None:
