@@ -125,3 +125,35 @@ def test_the_bits_cache_builds_once_per_key_and_keeps_the_last_ones():
     for bad in (0, -1, 2.0, True, None):
         with pytest.raises(ValueError, match=r'^kept = .* is invalid: allowed an integer >= 1$'):
             packed_tables.BitsCache(kept=bad)
+
+
+def test_the_bits_cache_stores_none_and_a_rebuilt_key_drops_no_other():
+    """``None`` is a value like any other (built once, then served), and a key stored again
+    (two threads that both missed it build it both) replaces its own value without dropping
+    another key's, even when the cache is full."""
+    calls = []
+
+    def none():
+        calls.append(1)
+        return None
+
+    cache = packed_tables.BitsCache(kept=2)
+    assert cache.get(b'n', none) is None and cache.get(b'n', none) is None
+    assert calls == [1]
+    cache.get(b'x', lambda: 'x')
+    assert len(cache) == 2
+    # the race, in one thread: a miss of b'x' builds while another build stores it first
+    order = []
+
+    def slow_x():
+        cache.get(b'x', lambda: 'x, stored first')      # the other thread's store
+        order.append('built')
+        return 'x, second'
+
+    cache.clear()
+    cache.get(b'n', none)
+    cache.get(b'y', lambda: 'y')
+    cache._values.pop(b'y')                               # b'x' missing, b'n' kept
+    assert cache.get(b'x', slow_x) == 'x, second' and order == ['built']
+    assert cache.get(b'n', none) is None and len(calls) == 2     # b'n' not dropped for b'x'
+    assert cache.get(b'x', lambda: 'rebuilt') == 'x, second'

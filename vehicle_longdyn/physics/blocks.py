@@ -20,6 +20,7 @@ so that transparent huge pages back all of them (numpy asks for them on large ar
 faults for a UDDS block instead of ~500.
 """
 
+import os
 import sys
 import threading
 import time
@@ -37,6 +38,9 @@ MAX_IDLE_S = 30.0
 MAX_SLACK = 1.25
 """A free block is reused for a run needing at least 1 / MAX_SLACK of the size it was made for."""
 
+_RECYCLE = getattr(sys, '_is_gil_enabled', lambda: True)()
+"""Whether blocks are recycled: a block is free when its reference count says so, which a
+free-threaded Python (no GIL) does not count exactly; there every block is new memory."""
 _LOCK = threading.Lock()
 # [owner, start, last handed out]: ``owner`` the array that owns the memory (every view of it
 # refers to it, numpy collapses a view of a view to its owner), the block's first element at
@@ -55,7 +59,7 @@ def output_block(channels: int, rows: int) -> np.ndarray:
     now = time.monotonic()
     with _LOCK:
         _trim(now)
-        if n * 8 < MIN_BYTES:
+        if n * 8 < MIN_BYTES or not _RECYCLE:
             return np.empty((channels, rows))
         entry = _take(n, now)
         if entry is None:
@@ -80,8 +84,21 @@ def release() -> None:
 
 
 def _free(index: int) -> bool:
-    # the list entry is the owner's only reference (getrefcount counts its own argument)
+    # the list entry is the owner's only reference (getrefcount counts its own argument;
+    # exact with the GIL's reference counts, which _RECYCLE requires)
     return sys.getrefcount(_KEPT[index][0]) == 2
+
+
+def _after_fork_in_child() -> None:
+    # a fork copies the lock as it was: held, if another thread was in output_block; the
+    # child starts with a lock of its own and no kept blocks (its results keep theirs)
+    global _LOCK
+    _LOCK = threading.Lock()
+    _KEPT.clear()
+
+
+if hasattr(os, 'register_at_fork'):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _take(n: int, now: float):

@@ -19,12 +19,14 @@ import threading
 from typing import Callable, Hashable
 
 KEPT = 16
+_MISSING = object()      # a key not stored (None is a value)
 
 
 class BitsCache:
     """Values by a key of their inputs' exact bits (bytes, or tuples of bytes), the last
     ``kept`` stored (the oldest dropped first); safe to share between threads (two threads
-    missing the same key both build it, and the last one's value is kept)."""
+    missing the same key both build it, the last one's value is kept, and no other key is
+    dropped for it). Any value may be stored, ``None`` too."""
 
     def __init__(self, kept: int = KEPT):
         if isinstance(kept, bool) or not isinstance(kept, int) or kept < 1:
@@ -36,12 +38,13 @@ class BitsCache:
     def get(self, key: Hashable, build: Callable[[], object]):
         """The value stored for ``key``, else ``build()`` (stored, then returned)."""
         with self._lock:
-            value = self._values.get(key)
-        if value is None:
+            value = self._values.get(key, _MISSING)
+        if value is _MISSING:
             value = build()
             with self._lock:
-                while len(self._values) >= self.kept:
-                    self._values.pop(next(iter(self._values)))
+                if key not in self._values:        # another thread may have stored it
+                    while len(self._values) >= self.kept:
+                        self._values.pop(next(iter(self._values)))
                 self._values[key] = value
         return value
 
