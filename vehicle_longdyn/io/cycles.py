@@ -44,11 +44,33 @@ def sample_pedals_path() -> str:
 
 def list_speed_cycles() -> List[str]:
     """Names of the shipped cycles, e.g. ``['hwfet', 'nedc', 'udds', 'us06', 'wltc_class3b']``."""
+    return list(_shipped_names())
+
+
+#: the shipped directory -> (its stat key, its cycle names): listed again when the directory's
+#: entries change (its modification time); ``drive_cycle(config, 'udds')`` resolves the name
+#: on every call, and a stat costs a third of a listing (4.6 vs 15.6 us on the project's VM)
+_LISTED: dict = {}
+
+
+def _shipped_names() -> Tuple[str, ...]:
+    """:func:`list_speed_cycles` as a tuple, listed once per state of the directory."""
+    directory = cycles_dir()
     try:
-        names = os.listdir(cycles_dir())
+        st = os.stat(directory)
     except OSError:
-        return []
-    return sorted(n[:-4] for n in names if n.endswith('.csv'))
+        return ()
+    key = st.st_ino, st.st_mtime_ns
+    known = _LISTED.get(directory)
+    if known is not None and known[0] == key:
+        return known[1]
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return ()
+    listed = tuple(sorted(n[:-4] for n in names if n.endswith('.csv')))
+    _LISTED[directory] = (key, listed)
+    return listed
 
 
 def speed_cycle_path(name_or_path: str) -> str:
@@ -61,7 +83,7 @@ def speed_cycle_path(name_or_path: str) -> str:
     if os.path.exists(name_or_path) or name_or_path.lower().endswith('.csv') or \
             os.sep in name_or_path:
         return name_or_path
-    shipped = list_speed_cycles()
+    shipped = _shipped_names()
     name = match_name(name_or_path, shipped)
     if name is not None:
         return os.path.join(cycles_dir(), name + '.csv')
