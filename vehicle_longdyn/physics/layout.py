@@ -171,6 +171,12 @@ def compiled_by() -> str:
     return 'numba' if _STATE['materialized'] or not _STATE['aot'] else 'ahead-of-time'
 
 
+def numba_in_use() -> bool:
+    """True if the package's compiled functions run numba's code now (numba imported and the
+    JIT on: no compile of the whole package is started by calling one)."""
+    return _JIT and _STATE['materialized']
+
+
 def materialize() -> None:
     """Compile every function with numba from now on (imports numba; a no-op once done).
 

@@ -13,12 +13,14 @@ the new field with a one-line :class:`FieldDeprecationWarning`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Dict, Mapping
 import warnings
 
 import numpy as np
 
 from vehicle_longdyn.interfaces import ENERGY_CHANNELS, INPUT_CHANNELS, RESULT_CHANNELS
+from vehicle_longdyn.physics import layout as _layout
 
 #: The :class:`PedalCycle` fields, in the order of a pedal CSV (the input channel names).
 INPUT_COLUMNS = INPUT_CHANNELS
@@ -86,6 +88,37 @@ class InputError(ValueError):
         self.index = index
 
 
+def _columns_valid(arrays) -> bool:
+    """True if the pedal cycle's columns (float64, ``gear`` int64, 1-D, of one length >= 1)
+    pass every check of :meth:`PedalCycle.__post_init__`, found in one compiled pass
+    (:func:`_valid_pass`) when numba's code is in use already (the driver's and the stepper's
+    runs) and the columns are writeable; False otherwise (then the numpy checks run, and raise
+    the error if there is one). Written for speed:
+    a driven UDDS cycle's five columns (13,691 samples) took nine numpy reductions after the
+    drive loop, ~0.15 ms of thread CPU there (its memory cold), on every ``drive_cycle``."""
+    if not _layout.numba_in_use() or not all(a.flags.writeable for a in arrays.values()):
+        return False                  # (read-only columns would compile another version)
+    return bool(_valid_pass(arrays['time_s'], arrays['throttle'], arrays['brake'],
+                            arrays['gear'], arrays['road_grade'], MAX_ABS_GRADE))
+
+
+@_layout.jit
+def _valid_pass(t, throttle, brake, gear, grade, max_abs_grade):
+    """:func:`_columns_valid`'s pass: every column finite (the gear is an integer), the time
+    from >= 0 and increasing strictly, throttle and brake within 0..1, the grade within
+    +-``max_abs_grade``, the gear >= 0 (the numpy checks' conditions, per sample)."""
+    if not t[0] >= 0.0:
+        return False
+    for i in range(t.shape[0]):
+        if not (0.0 <= throttle[i] <= 1.0 and 0.0 <= brake[i] <= 1.0
+                and -max_abs_grade <= grade[i] <= max_abs_grade and gear[i] >= 0
+                and math.isfinite(t[i])):
+            return False
+        if i > 0 and not t[i] > t[i - 1]:
+            return False
+    return True
+
+
 @deprecated_aliases(renames={'time': 'time_s'})
 @dataclass(frozen=True)
 class PedalCycle:
@@ -121,6 +154,8 @@ class PedalCycle:
             if len(arr) != n:
                 raise InputError(f'pedal cycle column {name!r} has {len(arr)} samples, '
                                  f'time has {n}')
+        if _columns_valid(arrays):
+            return
         # each check is one reduction over a column, a column's minimum and maximum taken
         # once for its finite and its range check; the offending sample is looked up only
         # when it fails (a driven cycle's five columns are checked on every drive_cycle)

@@ -1,0 +1,89 @@
+"""A pedal cycle's checks (``PedalCycle.__post_init__``): the compiled pass that accepts valid
+columns when numba's code is in use (issue 13: a driven cycle's columns are checked on every
+``drive_cycle``) accepts exactly what the numpy checks accept, and a bad cycle gets the numpy
+checks' one-line error either way."""
+
+import numpy as np
+import pytest
+
+from vehicle_longdyn.physics import layout, records
+from vehicle_longdyn.physics.records import InputError, PedalCycle
+
+N = 50
+FLOAT_COLUMNS = ('time_s', 'throttle', 'brake', 'road_grade')
+
+
+def _good(rng):
+    return {'time_s': np.cumsum(rng.uniform(0.01, 1.0, N)) - 0.01,
+            'throttle': rng.uniform(0.0, 1.0, N), 'brake': rng.uniform(0.0, 1.0, N),
+            'gear': rng.integers(0, 7, N), 'road_grade': rng.uniform(-1.0, 1.0, N)}
+
+
+def _defects(rng):
+    """(name, columns) of single defects at a random sample, and edge values that are valid."""
+    yield 'valid', _good(rng)
+    for name in FLOAT_COLUMNS:
+        for value in (np.nan, np.inf, -np.inf):
+            cols = _good(rng)
+            cols[name][rng.integers(0, N)] = value
+            yield f'{name}={value}', cols
+    for name, lo, hi in (('throttle', 0.0, 1.0), ('brake', 0.0, 1.0),
+                         ('road_grade', -records.MAX_ABS_GRADE, records.MAX_ABS_GRADE)):
+        for value in (lo, hi, -0.0, np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)):
+            cols = _good(rng)
+            cols[name][rng.integers(0, N)] = value
+            yield f'{name}={value!r}', cols
+    for k, value in ((0, -0.0), (0, 0.0), (0, -1e-300), (0, 5.0)):
+        cols = _good(rng)
+        cols['time_s'][k] = value
+        yield f'time_s[{k}]={value!r}', cols
+    for kind in ('repeat', 'back'):
+        cols = _good(rng)
+        k = int(rng.integers(1, N))
+        cols['time_s'][k] = cols['time_s'][k - 1] - (0.0 if kind == 'repeat' else 0.5)
+        yield f'time {kind} at {k}', cols
+    cols = _good(rng)
+    cols['gear'][rng.integers(0, N)] = -1
+    yield 'gear=-1', cols
+    one = {name: col[:1].copy() for name, col in _good(rng).items()}
+    yield 'one sample', one
+
+
+def _numpy_outcome(cols, monkeypatch):
+    """The error message of the numpy checks alone, or None."""
+    with monkeypatch.context() as m:
+        m.setattr(records, '_columns_valid', lambda arrays: False)
+        try:
+            PedalCycle(**cols)
+        except InputError as exc:
+            return str(exc)
+    return None
+
+
+@pytest.mark.skipif(not layout.JIT_ENABLED, reason='the compiled pass needs numba')
+@pytest.mark.parametrize('seed', range(3))
+def test_the_compiled_pass_accepts_what_the_numpy_checks_accept(seed, monkeypatch):
+    rng = np.random.default_rng(seed)
+    layout.materialize()
+    assert layout.numba_in_use()
+    for case, cols in _defects(rng):
+        expected = _numpy_outcome(cols, monkeypatch)
+        arrays = {name: np.ascontiguousarray(col, dtype=np.int64 if name == 'gear'
+                                             else np.float64) for name, col in cols.items()}
+        assert records._columns_valid(arrays) == (expected is None), case
+        if expected is None:
+            PedalCycle(**cols)
+        else:
+            with pytest.raises(InputError) as exc:
+                PedalCycle(**cols)
+            assert str(exc.value) == expected and '\n' not in expected, case
+
+
+def test_read_only_columns_take_the_numpy_checks(monkeypatch):
+    cols = _good(np.random.default_rng(7))
+    for col in cols.values():
+        col.flags.writeable = False
+    arrays = {name: np.asarray(col) for name, col in cols.items()}
+    assert not records._columns_valid(arrays)
+    cycle = PedalCycle(**cols)
+    assert all(getattr(cycle, name) is col for name, col in cols.items())
