@@ -124,10 +124,13 @@ BAD = {
 
 @pytest.mark.parametrize('case', sorted(BAD))
 def test_each_bad_trace_is_named_in_one_line(case):
-    """The target's checks before the actual's in trace_report, the actual's first in
-    trace_violations (as the numpy checks ran); the message names the trace."""
+    """The target's checks before the actual's in trace_report and the driver's report (whose
+    report pass checks the actual trace first), the actual's first in trace_violations (as
+    the numpy checks ran); the message names the trace."""
+    from vehicle_longdyn.driver.trace import driven_trace_report
     bad, message = BAD[case]
-    for fn, first in ((trace_report, 'target'), (trace_violations, 'actual')):
+    for fn, first in ((trace_report, 'target'), (driven_trace_report, 'target'),
+                      (trace_violations, 'actual')):
         with pytest.raises(ValueError, match=f'^target: {message}') as exc:
             fn(*bad, *GOOD)
         assert '\n' not in str(exc.value)

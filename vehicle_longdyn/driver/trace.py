@@ -203,18 +203,20 @@ def _check_tolerances(speed_tol_m_per_s, time_tol_s):
 
 
 def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
-             time_tol_s, actual_first=False):
+             time_tol_s, actual_first=False, defer_actual=False):
     """The four arrays, checked (:func:`_check`, :func:`_check_tolerances`; the actual
     trace's checks first if ``actual_first``): the finite values and increasing times of
     both traces in one compiled pass each, the error naming the first bad one found as the
-    numpy checks find it."""
+    numpy checks find it. ``defer_actual`` (the target checked first, valid tolerances)
+    leaves the actual trace's values to :func:`_pass` (its ``check``), which finds the same
+    bad trace first in its own pass."""
     order = ((time_s, speed_m_per_s, 'actual'), (target_time_s, target_speed_m_per_s, 'target'))
     if not actual_first:
         order = order[::-1]
     arrays = {}
     for time_k, speed_k, name in order:
         t, v = _arrays(time_k, speed_k, name)
-        if not _valid(t, v):
+        if not (defer_actual and name == 'actual') and not _valid(t, v):
             _check(t, v, name)      # raises the one-line error
         arrays[name] = (t, v)
     _check_tolerances(speed_tol_m_per_s, time_tol_s)
@@ -222,17 +224,23 @@ def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_t
 
 
 @jit
-def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess, queue_lo,
-          queue_hi):
+def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess, square,
+          queue_lo, queue_hi, check):
     """:func:`trace_report`'s numbers of checked arrays in compiled passes (the same to the
-    bit as the numpy expressions it replaces): per actual sample the target (``np.interp``,
-    :func:`interp_walk`; already in ``target`` if ``known``), the error ``v - target``, the
-    envelope (:func:`_envelope`'s ends of the window, widened by its knots as
-    :func:`_widen_by_knots` does, :func:`_slide`) widened by ``speed_tol``, and the signed
-    excess beyond it (0 inside). Returns the first sample of the largest ``|error|`` and the
-    count of samples outside the band. The target at the windows' ends is interpolated into
-    ``err`` and ``excess`` first (each read before its sample's own number is written there:
-    no scratch of their own)."""
+    bit as the numpy expressions it replaces): numpy's interpolation ``slopes`` of the target
+    (``(vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])``), per actual sample the target
+    (``np.interp``, :func:`interp_walk`; already in ``target`` if ``known``), the error
+    ``v - target`` and its square, the envelope (:func:`_envelope`'s ends of the window,
+    widened by its knots as :func:`_widen_by_knots` does, :func:`_slide`) widened by
+    ``speed_tol``, and the signed excess beyond it (0 inside). Returns the first sample of
+    the largest ``|error|`` and the count of samples outside the band; ``(-1, 0)`` if
+    ``check`` and the actual trace fails :func:`_valid` (checked first, nothing else done).
+    The target at the windows' ends is interpolated into ``err`` and ``excess`` first (each
+    read before its sample's own number is written there: no scratch of their own)."""
+    if check and not _valid(t, v):
+        return -1, 0
+    for j in range(slopes.shape[0]):
+        slopes[j] = (vt[j + 1] - vt[j]) / (tt[j + 1] - tt[j])
     m = t.shape[0]
     if not known:
         interp_walk(t, tt, vt, slopes, target)
@@ -253,6 +261,7 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess,
         b_end = vb[i]
         e = v[i] - target[i]
         err[i] = e
+        square[i] = e * e
         lo, hi, first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi = _slide(
             tt, vt, t[i], time_tol, min(a_end, b_end), max(a_end, b_end), queue_lo, queue_hi,
             first, end, h_lo, e_lo, h_hi, e_hi, w_lo, w_hi)
@@ -273,20 +282,24 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess,
     return k, n_bad
 
 
-def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s, target=None):
-    """``(target, err, k_max, n_bad, violations)`` of checked arrays (:func:`_pass`);
-    ``target``, if given, is the target at the actual samples (``np.interp(t, tt, vt)``)."""
+def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s, target=None, check=False):
+    """``(target, err, k_max, n_bad, violations, square)`` of checked arrays (:func:`_pass`;
+    ``square`` the errors' squares); ``target``, if given, is the target at the actual
+    samples (``np.interp(t, tt, vt)``); ``check``: the actual trace is checked here (the
+    one-line error of :func:`_check`), not yet by the caller."""
     m = t.shape[0]
     known = target is not None
     if known:
-        err, excess = np.empty((2, m))
+        err, excess, square = np.empty((3, m))
     else:
-        target, err, excess = np.empty((3, m))
+        target, err, excess, square = np.empty((4, m))
     queues = np.empty((2, tt.size), dtype=np.int64)
-    slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
+    slopes = np.empty(tt.size - 1)
     k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),
-                     target, known, err, excess, queues[0], queues[1])
-    return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else ()
+                     target, known, err, excess, square, queues[0], queues[1], check)
+    if k < 0:
+        _check(t, v, 'actual')      # raises the one-line error
+    return target, err, k, n_bad, _violations(t, v, target, excess) if n_bad else (), square
 
 
 def _violations(t, v, target, excess):
@@ -331,11 +344,15 @@ def driven_trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per
 
 def _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
             time_tol_s, target=None) -> TraceReport:
+    # with valid tolerances the actual trace's checks are the report pass's own first pass
+    # (the same errors in the same order: the target's, the actual's, the tolerances')
+    defer = speed_tol_m_per_s >= 0.0 and time_tol_s >= 0.0
     tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
-                            speed_tol_m_per_s, time_tol_s)
-    target, err, k, _, violations = _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s,
-                                                 target)
+                            speed_tol_m_per_s, time_tol_s, defer_actual=defer)
+    target, err, k, _, violations, square = _report_pass(tt, vt, t, v, speed_tol_m_per_s,
+                                                         time_tol_s, target, check=defer)
+    # np.sqrt(np.mean(err * err)) to the bit: numpy's sum of the squares over their count
     return TraceReport(
-        rms_error_m_per_s=float(np.sqrt(np.mean(err * err))),
+        rms_error_m_per_s=math.sqrt(float(np.add.reduce(square)) / square.size),
         max_error_m_per_s=float(abs(err[k])), max_error_time_s=float(t[k]),
         violations=violations)
