@@ -304,3 +304,18 @@ def test_a_speed_cycle_shorter_than_one_control_period_is_refused_in_one_line(du
                                          r'>= 0\.1 s \(one control period at control_rate_hz '
                                          r'10\)$'):
         Driver(vl.load_config('ev')).drive(np.array([0.0, duration_s]), np.array([0.0, 1.0]))
+
+
+def test_the_driver_s_grids_are_numpy_s_linspace_to_the_bit():
+    """The speed grids of pack_driver against np.linspace itself: random, whole, tiny
+    (a zero step: denormal stops), zero and huge stops, every grid size from 2."""
+    rng = np.random.default_rng(3)
+    tiny = np.finfo(float).smallest_subnormal
+    stops = np.concatenate([rng.uniform(0.0, 2000.0, 200), np.arange(0.0, 50.0),
+                            [tiny, 3 * tiny, 1e-310, 1e-300, 1e300, 1.7e308, -0.0, -5.0]])
+    for num in (2, 3, 7, C.N_SPEEDS, C.N_ROAD, 1000):
+        for stop in stops:
+            got = C._linspace_from_zero(float(stop), num)
+            want = np.linspace(0.0, float(stop), num)
+            assert got.dtype == want.dtype and got.shape == want.shape
+            assert got.tobytes() == want.tobytes(), (stop, num)

@@ -394,7 +394,7 @@ def drive_cycle(config: VehicleConfig, cycle_time_s, cycle_speed_m_per_s, *,
 def rows_result(block, rate, energy, every) -> SimResult:
     """:func:`result_from_rows` of a drive's output rows, the block handed over: when the
     rows are on the output grid (as the loop writes them) their time and gear columns are
-    formed in one compiled pass (:func:`~vehicle_longdyn.driver.compiled.grid_columns`) in
+    formed in one compiled call (:func:`~vehicle_longdyn.driver.compiled.grid_columns`) in
     the block's own time and gear channels (the gear's as int64 in place of its floats), so
     every field is a view of the block, none of another's: no new memory to write (Fusion
     UDDS: two fewer arrays of 1.1 MB)."""

@@ -13,8 +13,8 @@ tables key on the bytes of their input arrays).
 
 from __future__ import annotations
 
-import array
 import functools
+import struct
 import threading
 from typing import Callable, Hashable
 
@@ -72,8 +72,8 @@ def exact_memo(builder):
         try:
             if not all(isinstance(seq, (tuple, list)) for seq in sequences):
                 raise TypeError('not a tuple or list')
-            key = tuple(array.array('d', seq).tobytes() for seq in sequences)
-        except (TypeError, ValueError, OverflowError):
+            key = tuple(struct.pack(f'{len(seq)}d', *seq) for seq in sequences)
+        except (TypeError, ValueError, OverflowError, struct.error):
             return tuple(builder(*sequences))
         return cache.get(key, lambda: tuple(builder(*sequences)))
 
