@@ -128,6 +128,25 @@ def test_rolling_resistance_and_grade():
     assert road_load_n(c, 0.0) == 0.0          # no rolling resistance pushing a parked car
 
 
+@pytest.mark.parametrize('grade', [0.0, -0.0, 1e-300, -0.05, 0.3, 2e150])
+def test_grade_cos_sin_is_the_algebraic_form_to_the_bit(grade):
+    """(cos, sin) of atan(grade) as 1 / sqrt(1 + g^2), g / sqrt(1 + g^2), numpy's figures
+    (beyond 1e150, where g^2 overflows, 1 / |g| and the sign); a flat road (its own branch,
+    issue 13) has exactly (1, grade), the sign of a zero kept."""
+    from vehicle_longdyn.physics.road_load import grade_cos_sin
+    g = np.float64(grade)
+    if abs(grade) > 1e150:
+        expected = (1.0 / abs(g), math.copysign(1.0, grade))
+    else:
+        q = 1.0 / np.sqrt(1.0 + g * g)
+        expected = (q, g * q)
+    got = grade_cos_sin(grade)
+    assert np.float64(got[0]).tobytes() == np.float64(expected[0]).tobytes()
+    assert np.float64(got[1]).tobytes() == np.float64(expected[1]).tobytes()
+    assert abs(got[0] - math.cos(math.atan(grade))) <= 1e-15
+    assert abs(got[1] - math.sin(math.atan(grade))) <= 1e-15 * max(1.0, abs(got[1]))
+
+
 # ---- torque sources (docs/model.md#torque-sources) -----------------------------------------
 def test_part_throttle_models_and_rev_limiter():
     sedan = cfg('sedan')

@@ -54,7 +54,13 @@ def slopes(p, v, cth):
 def grade_cos_sin(grade):
     """``(cos theta, sin theta)`` of the grade angle ``theta = atan(grade)`` (3.35), in the
     exact algebraic form ``1 / sqrt(1 + g^2)``, ``g / sqrt(1 + g^2)`` (no trigonometric call:
-    the step's cheapest exact form; equal to the trigonometric values to rounding)."""
+    the step's cheapest exact form; equal to the trigonometric values to rounding). On a flat
+    road ``(1.0, grade)``, the same bits (``1 / sqrt(1 + 0)`` is 1, ``grade * 1`` keeps the
+    sign of a zero) without the square root and the division that head the step's longest
+    path (issue 13: their latency was 4 % of ``kernel.step``'s samples under perf on Fusion
+    UDDS)."""
+    if grade == 0.0:
+        return 1.0, grade
     if abs(grade) > 1e150:      # g^2 would overflow: 1 / |g| and the sign, to rounding
         return 1.0 / abs(grade), math.copysign(1.0, grade)
     q = 1.0 / math.sqrt(1.0 + grade * grade)
