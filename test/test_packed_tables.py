@@ -89,14 +89,44 @@ def test_the_memo_keys_on_the_exact_bits():
         return np.copysign(1.0, np.atleast_1d(np.asarray(values, dtype=float)))
 
     memo = packed_tables.exact_memo(signs)
-    assert memo((0.0, 2.0)) == (1.0, 1.0)
-    assert memo((-0.0, 2.0)) == (-1.0, 1.0)
-    assert memo((0.0, 2.0)) == (1.0, 1.0) and len(calls) == 2
-    assert memo((0, 2)) == (1.0, 1.0) and len(calls) == 2       # ints: the same float64 bits
-    assert memo(3.0) == (1.0,) and memo(3.0) == (1.0,) and len(calls) == 4
-    assert memo(np.array([-0.0])) == (-1.0,) and len(calls) == 5
+
+    def call(*args):
+        got = memo(*args)
+        assert got.dtype == np.float64 and got.ndim == 1 and not got.flags.writeable
+        return tuple(got)
+    assert call((0.0, 2.0)) == (1.0, 1.0)
+    assert call((-0.0, 2.0)) == (-1.0, 1.0)
+    assert call((0.0, 2.0)) == (1.0, 1.0) and len(calls) == 2
+    assert call((0, 2)) == (1.0, 1.0) and len(calls) == 2       # ints: the same float64 bits
+    assert call(3.0) == (1.0,) and call(3.0) == (1.0,) and len(calls) == 4
+    assert call(np.array([-0.0])) == (-1.0,) and len(calls) == 5
     with pytest.raises(ValueError):
         memo(('x', 1.0))
+    with pytest.raises(ValueError):            # the stored values stay as they were built
+        memo((0.0, 2.0))[0] = 5.0
+    assert call((0.0, 2.0)) == (1.0, 1.0) and len(calls) == 6      # (the str ran it)
+
+
+def test_the_packed_tables_are_numpy_s_conversion_of_the_numbers_in_order():
+    """components.Tables against the list it replaced: numbers, numpy scalars, ints,
+    generators and float64 arrays (read-only ones too) in any order, -0.0 and a NaN's bits
+    kept; the array is new memory each time."""
+    nan = np.frombuffer(np.int64(0x7ff8000000000123).tobytes(), dtype=np.float64)[0]
+    frozen = np.array([4.0, -0.0, nan])
+    frozen.flags.writeable = False
+    pieces = [[1.0, 2], (np.float64(3.5), -0.0), frozen, (x * 0.5 for x in range(3)),
+              np.arange(3.0), [], np.array([7.0]), [np.int64(8), True]]
+    tables, plain = components.Tables(), []
+    for piece in pieces:
+        piece = list(piece) if not isinstance(piece, (list, tuple, np.ndarray)) else piece
+        tables.extend(piece)
+        plain.extend(piece)
+        assert len(tables) == len(plain)
+    got, want = tables.array(), np.asarray(plain, dtype=np.float64)
+    assert got.dtype == np.float64 and got.flags.writeable and got.flags.c_contiguous
+    assert got.tobytes() == want.tobytes()
+    assert not np.shares_memory(got, frozen) and tables.array() is not got
+    assert components.Tables().array().shape == (0,)
 
 
 def test_the_bits_cache_builds_once_per_key_and_keeps_the_last_ones():

@@ -5,7 +5,7 @@ exact-bits cache.
 map's fuel flow, the motor map's losses, the full-load curve's cubic) are pure functions of
 their parameter tuples, which a sweep rarely changes (it changes a mass, a drag coefficient):
 :func:`exact_memo` builds each once per distinct exact bits of its inputs (``-0.0`` and
-``0.0`` are different inputs) and hands out the same immutable values from then on, the last
+``0.0`` are different inputs) and hands out the same read-only values from then on, the last
 :data:`KEPT` of each builder. FASTSim's Fusion: the fuel table 44 -> 14 us per pack.
 :class:`BitsCache` is the store under it, keyed on bytes the caller forms (the driver's source
 tables key on the bytes of their input arrays).
@@ -17,6 +17,8 @@ import functools
 import struct
 import threading
 from typing import Callable, Hashable
+
+import numpy as np
 
 KEPT = 16
 _MISSING = object()      # a key not stored (None is a value)
@@ -57,8 +59,10 @@ class BitsCache:
 
 
 def exact_memo(builder):
-    """``builder(*sequences)`` (numbers -> a 1-D array of numbers) as a tuple of its values,
-    memoized on the exact float64 bits of each argument's numbers (:class:`BitsCache`).
+    """``builder(*sequences)`` (numbers -> a 1-D array of numbers) as a read-only float64
+    array of its values (a view of the stored one: the components' :func:`pack` joins it with
+    the other tables without a pass over Python numbers), memoized on the exact float64 bits
+    of each argument's numbers (:class:`BitsCache`).
 
     The builder must read its arguments only as float64 numbers (``np.asarray(x, float)``):
     then equal bits are equal inputs. Arguments that are not tuples or lists of numbers (a
@@ -74,9 +78,16 @@ def exact_memo(builder):
                 raise TypeError('not a tuple or list')
             key = tuple(struct.pack(f'{len(seq)}d', *seq) for seq in sequences)
         except (TypeError, ValueError, OverflowError, struct.error):
-            return tuple(builder(*sequences))
-        return cache.get(key, lambda: tuple(builder(*sequences)))
+            return _frozen(builder(*sequences))
+        return cache.get(key, lambda: _frozen(builder(*sequences))).view()
 
     memo.cache_clear = cache.clear
     memo.cache_size = cache.__len__
     return memo
+
+
+def _frozen(values) -> np.ndarray:
+    """``values`` as a new read-only 1-D float64 array."""
+    out = np.array(values, dtype=np.float64).reshape(-1)
+    out.flags.writeable = False
+    return out
