@@ -21,10 +21,13 @@ import numpy as np
 
 from vehicle_longdyn.driver.interp import interp_at, interp_on, interp_walk
 from vehicle_longdyn.driver.tables import fill_road_table, N_ROAD, N_SPEEDS, source_tables
+from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import kernel as K
+from vehicle_longdyn.physics import sources
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
 from vehicle_longdyn.physics.layout import guard_cache, jit, jit_inline
+from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
 
 STANDSTILL_M_PER_S = 0.05
 MOVING_TARGET_M_PER_S = 0.01
@@ -361,9 +364,7 @@ def ref_rows(d, tt, vt, n_rows):
     n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
     out = np.empty((n_rows, REF_LOOK + n_look))
     times, target, scratch = np.empty((3, n_rows))
-    # numpy's interpolation slopes, as np.interp computes them for many points
-    slopes = (vt[1:] - vt[:-1]) / (tt[1:] - tt[:-1])
-    fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch)
+    fill_ref_rows(d, tt, vt, np.empty(tt.size - 1), out, times, target, scratch)
     return out, times, target
 
 
@@ -378,7 +379,11 @@ def fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch):
     into the column. Without a preview (``d[PREVIEW]`` 0) the preview's column is the current
     target's: ``t + 0 + t0`` is ``t + t0`` to the bit (``t = k dt >= +0``), the sample is
     copied; so is the look-ahead's first column (``t + 0 * 0.5 + t0``). 1.7x the walk of
-    every column per row before the next row (Fusion UDDS, 13,691 rows)."""
+    every column per row before the next row (Fusion UDDS, 13,691 rows). ``slopes`` (scratch
+    of the cycle's intervals) gets numpy's interpolation slopes first, ``(vt[1:] - vt[:-1]) /
+    (tt[1:] - tt[:-1])``, as ``np.interp`` computes them for many points."""
+    for j in range(slopes.shape[0]):
+        slopes[j] = (vt[j + 1] - vt[j]) / (tt[j + 1] - tt[j])
     t0 = tt[0]
     dtc = d[DT_CTRL]
     n = out.shape[0]
@@ -419,12 +424,10 @@ def _ref_offsets(d, c):
 def pack_driver(config, params, p, tab):
     """The driver's constants and tables for :func:`drive_loop`:
     ``(d, ratios, eta, w_grid, torque, wot, v_grid, road)``."""
-    from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
-    from vehicle_longdyn.physics import sources
-    from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
     veh = config.vehicle
     ng = config.n_gears
-    ratios = np.array([config.overall_ratio(g) for g in range(1, ng + 1)])
+    ratio_list = [config.overall_ratio(g) for g in range(1, ng + 1)]
+    ratios = np.array(ratio_list)
     eta = np.array([config.gear_efficiency(g) for g in range(1, ng + 1)])
     source = sources.source_of(config)
     launch = source.launch_speed_rad_per_s(config)
@@ -461,7 +464,7 @@ def pack_driver(config, params, p, tab):
     w_grid = _linspace_from_zero(w_max, N_SPEEDS)
     torque, wot, monotone = source_tables(p, tab, w_grid)
     d[MONOTONE] = 1.0 if monotone else 0.0
-    v_top = w_max * veh.wheel_radius_m / min(ratios.min(), 1e9) * 1.05 + 1.0
+    v_top = w_max * veh.wheel_radius_m / min(min(ratio_list), 1e9) * 1.05 + 1.0
     v_grid = _linspace_from_zero(v_top, N_ROAD)
     road = np.empty(N_ROAD)
     fill_road_table(p, v_grid, road)

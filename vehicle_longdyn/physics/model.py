@@ -44,6 +44,7 @@ ENERGY_TERMS = ('source', 'driveline', 'clutch', 'tyre', 'brake', 'rolling', 'ae
 _ENERGY_INDEX = (ST.E_SRC, ST.L_DL, ST.L_CL, ST.L_TY, ST.L_BR, ST.L_RR, ST.L_AERO, ST.L_STOP,
                  fuel.E_FUEL, fuel.L_ENGINE, electrical.E_AUX, battery.E_BATTERY,
                  battery.L_RESISTIVE, battery.L_MOTOR, battery.E_REGEN)
+_ENERGY_SLOTS = np.array(_ENERGY_INDEX, dtype=np.intp)    # (one gather per energy_terms)
 pack = components.pack
 
 
@@ -208,7 +209,7 @@ class Simulator:
 def energy_terms(p, s, stored0) -> dict:
     """The energy terms of the state ``s`` (see the module docstring); ``stored0`` is the
     stored energy at the start."""
-    out = {name: float(s[i]) for name, i in zip(ENERGY_TERMS, _ENERGY_INDEX)}
+    out = dict(zip(ENERGY_TERMS, s[_ENERGY_SLOTS].tolist()))   # float(s[i]) of each slot
     out['stored'] = float(K.system_energy(p, s) - stored0)
     return out
 
