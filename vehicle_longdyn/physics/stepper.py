@@ -54,6 +54,8 @@ whenever the count is a multiple of ``out_every``, exactly as
 
 import math
 
+import numpy as np
+
 from vehicle_longdyn.physics import actuators as AC
 from vehicle_longdyn.physics import gearbox as GB
 from vehicle_longdyn.physics import kernel as K
@@ -125,7 +127,6 @@ MAX_BACKOFF = 64.0
 
 def control_memory(coarse: int):
     """The step control memory at the start of a run (:data:`N_CTL` floats)."""
-    import numpy as np
     ctl = np.zeros(N_CTL)
     ctl[CTL_TRY] = coarse
     ctl[CTL_BACKOFF] = 1.0
@@ -293,7 +294,17 @@ def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
     (+1.8 ms), from a log of the steps' ends expanded channel by channel after every 2,048
     ends (+0.3 ms), that with cache-bypassing stores (+2.4 ms). The 23 MB of 100 Hz rows cost
     their memory traffic wherever they are written (a fill of 23 MB alone: 1.3 ms with one
-    block in use, 3.1 ms with two, as a caller holding the last result has)."""
+    block in use, 3.1 ms with two, as a caller holding the last result has). Session 9: a
+    row's column is indexed as uint64 (``u``; ``r`` is never negative), so no index is tested
+    for a negative value (numpy's wraparound) per row: this function alone over Fusion UDDS'
+    17,900 macro steps into a recycled block 2.38 -> 1.51 ms thread CPU (in-process, median of
+    41, alternating processes x 3, load 6). Measured and not done (Fusion UDDS, alternating
+    processes, load ~5): the rows are not bound by the memory's reads for ownership in situ
+    (the recycled block is mostly in the 32 MB L3): through a stage of one cache line per
+    channel streamed into a block of whole lines with non-temporal stores (the same numbers)
+    the rows took 2.21 -> 2.19 ms and the loop 11.59 -> 11.63 ms; a write prefetch of each
+    channel's line 32 rows ahead, the rows 2.08 -> 2.13 ms (each cut a bare fill of the
+    block by a fifth to a quarter, alone)."""
     end = done + m
     j = (done // out_every + 1) * out_every       # the first grid step after ``done``
     if j < end:
@@ -305,27 +316,28 @@ def _rows_inside(p, c, s, dt, done, m, out_every, out, n_rows):
             jj = j
             for r in range(n_rows, stop):
                 f = (jj - done) / m
-                out[0, r] = float(jj) * dt
-                out[1, r] = _inside(ROW_INSIDE[1], f, a[1], b[1])
-                out[2, r] = _inside(ROW_INSIDE[2], f, a[2], b[2])
-                out[3, r] = _inside(ROW_INSIDE[3], f, a[3], b[3])
-                out[4, r] = _inside(ROW_INSIDE[4], f, a[4], b[4])
-                out[5, r] = _inside(ROW_INSIDE[5], f, a[5], b[5])
-                out[6, r] = _inside(ROW_INSIDE[6], f, a[6], b[6])
-                out[7, r] = _inside(ROW_INSIDE[7], f, a[7], b[7])
-                out[8, r] = _inside(ROW_INSIDE[8], f, a[8], b[8])
-                out[9, r] = _inside(ROW_INSIDE[9], f, a[9], b[9])
-                out[10, r] = _inside(ROW_INSIDE[10], f, a[10], b[10])
-                out[11, r] = _inside(ROW_INSIDE[11], f, a[11], b[11])
-                out[12, r] = _inside(ROW_INSIDE[12], f, a[12], b[12])
-                out[13, r] = _inside(ROW_INSIDE[13], f, a[13], b[13])
-                out[14, r] = _inside(ROW_INSIDE[14], f, a[14], b[14])
-                out[15, r] = _inside(ROW_INSIDE[15], f, a[15], b[15])
-                out[16, r] = _inside(ROW_INSIDE[16], f, a[16], b[16])
-                out[17, r] = _inside(ROW_INSIDE[17], f, a[17], b[17])
-                out[18, r] = _inside(ROW_INSIDE[18], f, a[18], b[18])
-                out[19, r] = _inside(ROW_INSIDE[19], f, a[19], b[19])
-                out[20, r] = _inside(ROW_INSIDE[20], f, a[20], b[20])
+                u = np.uint64(r)          # >= 0: no wraparound test (docstring)
+                out[0, u] = float(jj) * dt
+                out[1, u] = _inside(ROW_INSIDE[1], f, a[1], b[1])
+                out[2, u] = _inside(ROW_INSIDE[2], f, a[2], b[2])
+                out[3, u] = _inside(ROW_INSIDE[3], f, a[3], b[3])
+                out[4, u] = _inside(ROW_INSIDE[4], f, a[4], b[4])
+                out[5, u] = _inside(ROW_INSIDE[5], f, a[5], b[5])
+                out[6, u] = _inside(ROW_INSIDE[6], f, a[6], b[6])
+                out[7, u] = _inside(ROW_INSIDE[7], f, a[7], b[7])
+                out[8, u] = _inside(ROW_INSIDE[8], f, a[8], b[8])
+                out[9, u] = _inside(ROW_INSIDE[9], f, a[9], b[9])
+                out[10, u] = _inside(ROW_INSIDE[10], f, a[10], b[10])
+                out[11, u] = _inside(ROW_INSIDE[11], f, a[11], b[11])
+                out[12, u] = _inside(ROW_INSIDE[12], f, a[12], b[12])
+                out[13, u] = _inside(ROW_INSIDE[13], f, a[13], b[13])
+                out[14, u] = _inside(ROW_INSIDE[14], f, a[14], b[14])
+                out[15, u] = _inside(ROW_INSIDE[15], f, a[15], b[15])
+                out[16, u] = _inside(ROW_INSIDE[16], f, a[16], b[16])
+                out[17, u] = _inside(ROW_INSIDE[17], f, a[17], b[17])
+                out[18, u] = _inside(ROW_INSIDE[18], f, a[18], b[18])
+                out[19, u] = _inside(ROW_INSIDE[19], f, a[19], b[19])
+                out[20, u] = _inside(ROW_INSIDE[20], f, a[20], b[20])
                 jj += out_every
             n_rows = stop
     if end % out_every == 0 and n_rows < out.shape[1]:
