@@ -226,6 +226,7 @@ def _stepped(cfg, cycle):
     ctl = stepper.control_memory(100)
     rows = stepper.run(p, tab, s, np.empty_like(s), ctl, cycle.time_s, cycle.throttle,
                        cycle.brake, cycle.gear, cycle.road_grade, 0.001, n_steps, 10, 100, out)
+    _stepped.ctl = ctl          # the control memory at the end (its event slot)
     return out[:, :rows], stepper.step_counts(ctl)
 
 
@@ -254,12 +255,16 @@ def test_a_pedal_change_is_not_rejected_for_its_own_force_step(sedan):
     assert np.abs(out[7] - fixed.distance_m).max() < 2e-3
 
 
-def _alternating(seconds, low, high, gear):
-    """A pedal cycle switching the throttle between ``low`` and ``high`` every 100 ms."""
+def _alternating(seconds, low, high, gear, shift=None):
+    """A pedal cycle switching the throttle between ``low`` and ``high`` every 100 ms; with
+    ``shift = (t, gear)`` the gear command is ``gear`` from ``t`` on."""
     t = np.arange(0.0, seconds + 1e-9, 0.1)
     thr = np.where(np.arange(t.size) % 2 == 0, low, high)
-    return vl.PedalCycle(time_s=t, throttle=thr, brake=np.zeros(t.size),
-                         gear=np.full(t.size, gear), road_grade=np.zeros(t.size))
+    gears = np.full(t.size, gear)
+    if shift is not None:
+        gears[t >= shift[0] - 1e-9] = shift[1]
+    return vl.PedalCycle(time_s=t, throttle=thr, brake=np.zeros(t.size), gear=gears,
+                         road_grade=np.zeros(t.size))
 
 
 def test_a_quiet_stretch_takes_one_step_per_control_period(sedan):
@@ -289,6 +294,36 @@ def test_a_quiet_stretch_takes_one_step_per_control_period(sedan):
     assert out.shape[1] == fixed.time_s.size
     assert np.abs(out[1] - fixed.speed_m_per_s).max() < 5e-3
     assert np.abs(out[7] - fixed.distance_m).max() < 0.02
+
+
+def test_a_shift_taken_in_a_fine_step_starts_a_stretch_sized_by_the_estimate(sedan):
+    """The sedan with shifts that take no time (``shift_time: [0.0]``, as ev.yaml and the
+    textbook configs have), top gear 4 from 25 m/s, the throttle switched between 20 % and
+    40 % every 100 ms, the gear command 5 from 7 s. The shift is taken in the fine step a
+    pending gear change starts its period with (no macro step is rejected for it): it is an
+    event (stepper.CTL_EVENT at its step), so for stepper.QUIET_S after it the first step's
+    estimate sizes the next try again, as after the run's start, and the periods take 2+
+    steps each (one each before the fix: the waiver ran on from the last event before
+    it). The rows stay within the first-order error of 100 ms steps of the fixed 1 kHz run,
+    the shift on its step."""
+    from vehicle_longdyn.physics import stepper
+    cfg = vl.config_from_flat({'initial.speed': 25.0, 'initial.gear': 4,
+                               'gearbox.shift_time': [0.0]}, base=sedan)
+    counts, event = {}, {}
+    for seconds in (7.0, 12.0):
+        out, counts[seconds] = _stepped(cfg, _alternating(seconds, 0.2, 0.4, 4, (7.0, 5)))
+        event[seconds] = _stepped.ctl[stepper.CTL_EVENT]
+    total = {k: sum(c.values()) for k, c in counts.items()}
+    assert counts[7.0]['rejected'] == 0 and counts[7.0]['fine'] == 0, counts
+    assert event[7.0] == 0.0                         # no event since the start
+    assert event[12.0] == 7001.0                     # the shift: the first step from 7 s
+    assert total[12.0] - total[7.0] >= 2 * 50, total     # 50 periods within QUIET_S of it
+    fixed = simulate(cfg, _alternating(12.0, 0.2, 0.4, 4, (7.0, 5)), physics_rate_hz=1000.0,
+                     output_rate_hz=100.0)
+    assert np.all(fixed.gear[fixed.time_s < 7.0] == 4) and np.all(fixed.gear[701:] == 5)
+    np.testing.assert_array_equal(out[6], fixed.gear)
+    assert np.abs(out[1] - fixed.speed_m_per_s).max() < 5e-3
+    assert np.abs(out[7] - fixed.distance_m).max() < 0.03       # of 287 m
 
 
 def test_an_event_is_located_by_bisection(sedan):

@@ -25,8 +25,9 @@ whenever the count is a multiple of ``out_every``, exactly as
   1.8e-2 m/s, median, against a true local error of 3.5e-5 m/s, the same interval in fine
   steps from the same checkpoint); it still sizes the next step, except in a quiet stretch:
   :data:`QUIET_S` after the last event (a switch or pending change a macro step was rejected
-  for, a shift in progress, the clutch open or slipping), where it does not shorten the next
-  try (the pedal's own change is most of it there; Fusion UDDS 20,763 -> 19,656 kernel steps).
+  for, a switch taken in a fine step, a shift in progress, the clutch open or slipping),
+  where it does not shorten the next try (the pedal's own change is most of it there; Fusion
+  UDDS 20,763 -> 19,656 kernel steps).
   Within :data:`QUIET_S` of an event it still does: the driveline's oscillation after a
   lock-up or a shift is what it measures there, and the driver's next decision (the upshift
   after a launch, 3 s later on the sedan) comes within that time (waived after 3 s, one more
@@ -119,7 +120,8 @@ ROW_INSIDE = tuple(_HELD if ch in HELD_CHANNELS else _LINEAR if ch in LINEAR_CHA
 #: slots of the step control memory ``ctl`` (:func:`control_memory`): the next macro step
 #: to try, the fine steps to wait before trying one, the wait after the next failed try;
 #: then the counts of accepted macro steps, rejected macro steps and fine steps; the fine
-#: step of the last event (:data:`QUIET_S`)
+#: step of the last event (:data:`QUIET_S`; a rejected macro step's end, or the fine step a
+#: switch was taken in)
 CTL_TRY, CTL_WAIT, CTL_BACKOFF, CTL_MACRO, CTL_REJECTED, CTL_FINE, CTL_EVENT, N_CTL = range(8)
 #: longest wait, in fine steps, before a macro step is tried again in a rough stretch
 MAX_BACKOFF = 64.0
@@ -406,10 +408,10 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
                     _back_off(ctl)
                 else:
                     trial = not _pending(p, tab, s, gear_cmd)
-            if trial:
-                _copy(s, work)
-            else:
+            if not trial:
                 m = 1
+            # a macro step's checkpoint; before a fine step, what it switched is read from
+            _copy(s, work)
         K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
         if not trial:
             if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[1]:
@@ -419,6 +421,10 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
             clean = False
             if not fixed:
                 ctl[CTL_FINE] += 1.0
+                # a switch taken in a fine step is an event too (a gear engaged at once, a
+                # shift's engagement, a lock-up or stop stepped through): QUIET_S from here
+                if _switched(work, s):
+                    ctl[CTL_EVENT] = s[ST.NSTEP]
                 if ctl[CTL_TRY] < 2.0:
                     ctl[CTL_WAIT] -= 1.0
                     if ctl[CTL_WAIT] <= 0.0:
