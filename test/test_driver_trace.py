@@ -143,6 +143,14 @@ def test_each_bad_trace_is_named_in_one_line(case):
             trace_report(*GOOD, *GOOD, **kwargs)
         with pytest.raises(ValueError, match='^target: '):      # the arrays' checks first
             trace_report(*BAD['a NaN speed'][0], *GOOD, **kwargs)
+    # tolerances that cannot be compared: the actual trace's error still comes first
+    for tol in (None, 'x', np.array([1.0, 2.0])):
+        with pytest.raises(ValueError, match='^actual: time and speed must be finite'):
+            trace_report(*GOOD, *BAD['a NaN speed'][0], speed_tol_m_per_s=tol)
+        with pytest.raises(ValueError, match=r'^speed_tol_m_per_s = .* is invalid: allowed >= 0$'):
+            trace_report(*GOOD, *GOOD, speed_tol_m_per_s=tol)
+        with pytest.raises(ValueError, match=r'^time_tol_s = .* is invalid: allowed >= 0 s$'):
+            trace_violations(*GOOD, *GOOD, time_tol_s=tol)
 
 
 def _report_by_numpy(tt, vt, t, v, tol_v=TOL, tol_t=1.0):

@@ -89,3 +89,33 @@ def test_a_changed_shipped_cycle_is_read_again(tmp_path, monkeypatch):
     path.write_text('time_s,speed_m_per_s\n0,0\n1,-2\n2,5.5\n')
     with pytest.raises(CsvError, match='speed_m_per_s = -2 is out of range'):
         load_speed_cycle('mine')
+
+
+def test_a_cycle_added_or_removed_within_one_time_stamp_of_the_directory_is_seen(tmp_path,
+                                                                                 monkeypatch):
+    """The shipped names are listed again when the directory changed, also when a file system
+    with coarse time stamps gives the second change the stamp of the first (simulated: the
+    directory's modification time put back after each change); a listing of a directory
+    changed within ``RACY_NS`` is not kept."""
+    import os
+    from vehicle_longdyn.io import cycles
+    monkeypatch.setattr(cycles, 'cycles_dir', lambda: str(tmp_path))
+    row = 'time_s,speed_m_per_s\n0,0\n1,2\n'
+    (tmp_path / 'first.csv').write_text(row)
+    stamp = os.stat(tmp_path).st_mtime_ns
+    assert cycles.list_speed_cycles() == ['first']
+    (tmp_path / 'second.csv').write_text(row)
+    os.utime(tmp_path, ns=(stamp, stamp))              # the same stamp as the first change
+    assert cycles.list_speed_cycles() == ['first', 'second']
+    assert list(load_speed_cycle('second')[1]) == [0.0, 2.0]
+    (tmp_path / 'first.csv').unlink()
+    os.utime(tmp_path, ns=(stamp, stamp))
+    assert cycles.list_speed_cycles() == ['second']
+    with pytest.raises(CsvError, match='unknown speed cycle'):
+        load_speed_cycle('first')
+    # an old directory's listing is kept: one stat per call, no listing
+    old = stamp - 2 * cycles.RACY_NS
+    os.utime(tmp_path, ns=(old, old))
+    assert cycles.list_speed_cycles() == ['second']
+    monkeypatch.setattr(cycles.os, 'listdir', lambda _: pytest.fail('listed again'))
+    assert cycles.list_speed_cycles() == ['second']

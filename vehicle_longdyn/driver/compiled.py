@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from vehicle_longdyn.driver.interp import interp_at, interp_on, interp_walk
+from vehicle_longdyn.driver.interp import interp_at, interp_on, interp_slopes, interp_walk
 from vehicle_longdyn.driver.tables import fill_road_table, N_ROAD, N_SPEEDS, source_tables
 from vehicle_longdyn.interfaces import RPM_TO_RAD_PER_S
 from vehicle_longdyn.physics import kernel as K
@@ -382,8 +382,7 @@ def fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch):
     every column per row before the next row (Fusion UDDS, 13,691 rows). ``slopes`` (scratch
     of the cycle's intervals) gets numpy's interpolation slopes first, ``(vt[1:] - vt[:-1]) /
     (tt[1:] - tt[:-1])``, as ``np.interp`` computes them for many points."""
-    for j in range(slopes.shape[0]):
-        slopes[j] = (vt[j + 1] - vt[j]) / (tt[j + 1] - tt[j])
+    interp_slopes(tt, vt, slopes)
     t0 = tt[0]
     dtc = d[DT_CTRL]
     n = out.shape[0]

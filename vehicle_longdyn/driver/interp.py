@@ -66,6 +66,14 @@ def _sloped(x, x0, x1, f0, f1, slope):
     return res
 
 
+@jit_inline
+def interp_slopes(xp, fp, slopes):
+    """numpy's interpolation slopes into ``slopes``, ``(fp[1:] - fp[:-1]) / (xp[1:] -
+    xp[:-1])``, as ``np.interp`` computes them for many points (:func:`interp_walk`'s)."""
+    for j in range(slopes.shape[0]):
+        slopes[j] = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+
+
 @jit
 def interp_walk(x, xp, fp, slopes, out):
     """``out[:] = np.interp(x, xp, fp)`` for points ``x`` in non-decreasing order (any order

@@ -22,7 +22,7 @@ from typing import Tuple
 
 import numpy as np
 
-from vehicle_longdyn.driver.interp import interp_walk
+from vehicle_longdyn.driver.interp import interp_slopes, interp_walk
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
 from vehicle_longdyn.physics.layout import jit, jit_inline
 
@@ -195,11 +195,25 @@ def trace_violations(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
     return _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s)[4]
 
 
+def _at_least_zero(tol) -> bool:
+    # False for what cannot be compared with 0 (None, a string, an array of several)
+    try:
+        return bool(tol >= 0.0)
+    except (TypeError, ValueError):
+        return False
+
+
 def _check_tolerances(speed_tol_m_per_s, time_tol_s):
-    if not speed_tol_m_per_s >= 0.0:
+    if not _at_least_zero(speed_tol_m_per_s):
         raise ValueError(f'speed_tol_m_per_s = {speed_tol_m_per_s!r} is invalid: allowed >= 0')
-    if not time_tol_s >= 0.0:
+    if not _at_least_zero(time_tol_s):
         raise ValueError(f'time_tol_s = {time_tol_s!r} is invalid: allowed >= 0 s')
+
+
+def _tolerances_valid(speed_tol_m_per_s, time_tol_s) -> bool:
+    """Whether :func:`_check_tolerances` passes them (else the trace checks come first and
+    raise their own error, then the tolerances' one line)."""
+    return _at_least_zero(speed_tol_m_per_s) and _at_least_zero(time_tol_s)
 
 
 def _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
@@ -239,8 +253,7 @@ def _pass(tt, vt, slopes, t, v, speed_tol, time_tol, target, known, err, excess,
     read before its sample's own number is written there: no scratch of their own)."""
     if check and not _valid(t, v):
         return -1, 0
-    for j in range(slopes.shape[0]):
-        slopes[j] = (vt[j + 1] - vt[j]) / (tt[j + 1] - tt[j])
+    interp_slopes(tt, vt, slopes)
     m = t.shape[0]
     if not known:
         interp_walk(t, tt, vt, slopes, target)
@@ -346,7 +359,7 @@ def _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_to
             time_tol_s, target=None) -> TraceReport:
     # with valid tolerances the actual trace's checks are the report pass's own first pass
     # (the same errors in the same order: the target's, the actual's, the tolerances')
-    defer = speed_tol_m_per_s >= 0.0 and time_tol_s >= 0.0
+    defer = _tolerances_valid(speed_tol_m_per_s, time_tol_s)
     tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
                             speed_tol_m_per_s, time_tol_s, defer_actual=defer)
     target, err, k, _, violations, square = _report_pass(tt, vt, t, v, speed_tol_m_per_s,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from typing import List, Tuple
 
 import numpy as np
@@ -51,6 +52,11 @@ def list_speed_cycles() -> List[str]:
 #: entries change (its modification time); ``drive_cycle(config, 'udds')`` resolves the name
 #: on every call, and a stat costs a third of a listing (4.6 vs 15.6 us on the project's VM)
 _LISTED: dict = {}
+RACY_NS = 3_000_000_000
+"""A listing is kept only once the directory's modification time is this much older than the
+clock (as git treats a "racy" index entry): a file system's time stamps can be coarse (a
+kernel tick, 2 s on FAT), so a second change within one stamp would leave the key as it was;
+a directory changed since is listed on every call until it is older than this."""
 
 
 def _shipped_names() -> Tuple[str, ...]:
@@ -69,7 +75,10 @@ def _shipped_names() -> Tuple[str, ...]:
     except OSError:
         return ()
     listed = tuple(sorted(n[:-4] for n in names if n.endswith('.csv')))
-    _LISTED[directory] = (key, listed)
+    if time.time_ns() - st.st_mtime_ns > RACY_NS:
+        _LISTED[directory] = (key, listed)
+    else:
+        _LISTED.pop(directory, None)
     return listed
 
 

@@ -14,8 +14,10 @@ tables key on the bytes of their input arrays).
 from __future__ import annotations
 
 import functools
+import os
 import struct
 import threading
+import weakref
 from typing import Callable, Hashable
 
 import numpy as np
@@ -36,6 +38,7 @@ class BitsCache:
         self.kept = kept
         self._values = {}
         self._lock = threading.Lock()
+        _CACHES.add(self)
 
     def get(self, key: Hashable, build: Callable[[], object]):
         """The value stored for ``key``, else ``build()`` (stored, then returned)."""
@@ -56,6 +59,21 @@ class BitsCache:
 
     def __len__(self) -> int:
         return len(self._values)
+
+
+_CACHES = weakref.WeakSet()      # every BitsCache, for the fork handler
+
+
+def _after_fork_in_child() -> None:
+    # a fork copies each lock as it was (held, if another thread was storing a value); the
+    # child gets locks of its own (what is stored stays: under the lock the dictionary only
+    # loses its oldest entries before it gains the new one)
+    for cache in list(_CACHES):
+        cache._lock = threading.Lock()
+
+
+if hasattr(os, 'register_at_fork'):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def exact_memo(builder):
