@@ -276,8 +276,14 @@ def _steps_before_engaging(s, dt):
 
 @jit_inline
 def _copy(src, dst):
-    """The state without the actuators' pedal history (unused while they are off)."""
-    for i in range(_HISTORY_START):
+    """The state without the actuators' pedal history (unused while they are off): four
+    slots read before the four are written, so LLVM may move them as one 32-byte vector
+    (``src`` and ``dst`` might overlap for all it knows: slot by slot it kept 55 scalar loads
+    and stores, at every macro step's checkpoint)."""
+    for i in range(0, _HISTORY_START - 3, 4):
+        a0, a1, a2, a3 = src[i], src[i + 1], src[i + 2], src[i + 3]
+        dst[i], dst[i + 1], dst[i + 2], dst[i + 3] = a0, a1, a2, a3
+    for i in range(_HISTORY_START & ~3, _HISTORY_START):
         dst[i] = src[i]
     for i in range(_HISTORY_END, src.shape[0]):
         dst[i] = src[i]
