@@ -326,21 +326,6 @@ def test_a_shift_taken_in_a_fine_step_starts_a_stretch_sized_by_the_estimate(sed
     assert np.abs(out[7] - fixed.distance_m).max() < 0.03       # of 287 m
 
 
-def test_a_step_rejected_for_its_slips_is_cut_to_where_they_meet_their_limits(sedan):
-    """The sedan's launch in first gear at 60 % throttle for 3 s: the tyres' slip rises past
-    stepper.SLIP_SMOOTH and a macro step tried into it changes the slips by more than
-    stepper.SLIP_STEP. Such a step is cut to 0.9 of where the slips, linear over it, would
-    meet their limits (at most halved), not halved down to them: 8 rejected steps, 14 when
-    halved (the uncompiled stepper with stepper._slip_fraction at 0.5 / 0.9, session 9); the
-    rows stay within 3 mm/s of the fixed 1 kHz run, as they were."""
-    cycle = constant_inputs(3.0, throttle=0.6, gear=1)
-    fixed = simulate(sedan, cycle, physics_rate_hz=1000.0, output_rate_hz=100.0)
-    out, counts = _stepped(sedan, cycle)
-    assert np.abs(fixed.slip).max() > 0.02 and fixed.speed_m_per_s[-1] > 5.0
-    assert counts['rejected'] <= 8, counts
-    assert np.abs(out[1] - fixed.speed_m_per_s).max() < 3e-3
-
-
 def test_an_event_is_located_by_bisection(sedan):
     """FASTSim's Fusion (automatic box) at a held 35 % throttle from rest for 40 s: four
     upshifts, each a threshold crossing and an engagement. A step that switched something

@@ -32,10 +32,7 @@ whenever the count is a multiple of ``out_every``, exactly as
   lock-up or a shift is what it measures there, and the driver's next decision (the upshift
   after a launch, 3 s later on the sedan) comes within that time (waived after 3 s, one more
   of the 32 mass-scaled vehicles of bench_speed_scheme moved a shift by a control period).
-  Otherwise the state goes back to the checkpoint and the step is halved (one rejected for
-  its slips alone, nothing switched, is cut to 0.9 of where they, linear over it, would reach
-  the limits, at most halved: :func:`_slip_fraction`; Fusion UDDS 701 -> 661 rejected steps,
-  19,656 -> 19,581 kernel steps in all): an event is
+  Otherwise the state goes back to the checkpoint and the step is halved: an event is
   located by bisection down to one fine step (a step that switched something bounds the
   event under these inputs, and the steps after it halve what is left up to the bound; a
   gear threshold or the launch speed crossed is predicted instead: the steps go to just
@@ -238,24 +235,6 @@ def _crossing(p, tab, c, s):
         if 0.0 <= f < best:
             best = f
     return best if best <= 1.0 else -1.0
-
-
-@jit_inline
-def _slip_fraction(p, c, s):
-    """The share of the macro step from checkpoint ``c`` to ``s`` (not smooth, nothing
-    switched) within which the slips, linear over it, stay inside the limits of
-    :func:`_smooth`; 0.5 where the engine reached the limiter."""
-    if s[ST.WE] >= SC.LIMITER_START * p[SC.MAX_SPEED] * 0.98:
-        return 0.5
-    f = 1.0
-    for k in range(2):
-        i = ST.SLIPF if k == 0 else ST.SLIPR
-        d = abs(s[i] - c[i])
-        if d > SLIP_STEP:
-            f = min(f, SLIP_STEP / d)
-        if abs(s[i]) > SLIP_SMOOTH:
-            f = min(f, (SLIP_SMOOTH - abs(c[i])) / (abs(s[i]) - abs(c[i])))
-    return f
 
 
 @jit_inline
@@ -481,7 +460,6 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
             clean = True
             continue
         f = _crossing(p, tab, work, s) if event and m > 4 else -1.0
-        share = _slip_fraction(p, work, s) if not event and not smooth else 0.5
         _copy(work, s)
         clean = False
         ctl[CTL_REJECTED] += 1.0
@@ -498,11 +476,8 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
                 continue
         if m >= 4:
             # bisect towards an event; shorten by the error's estimate where smooth
-            if smooth:
-                ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2)
-            else:
-                # the slips' limits predicted from their change, linear over the step
-                ctl[CTL_TRY] = max(min(int(0.9 * share * m), m // 2), 2)
+            ctl[CTL_TRY] = max(int(m * min(_factor(err, 0.5), 0.5)), 2) if smooth \
+                else m // 2
             continue
         # rough at two or three fine steps: the next step is a fine one
         _back_off(ctl)
