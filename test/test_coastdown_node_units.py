@@ -201,3 +201,45 @@ def test_no_sim_fails_the_test_with_exit_status_1(ros, tmp_path):
     meta = read_metadata(bag, '/coastdown/metadata')
     assert meta['ended_by'].startswith('error: sim node /nosuch_sim not found')
     assert meta['runs'] == [] and not meta['complete']
+
+
+def test_a_sigint_while_a_sample_is_being_recorded_loses_no_sample(ros, tmp_path):
+    """Ctrl-C arriving while the node writes a sample it took (the handler of run_node,
+    InterruptOnce, called from inside the bag write) waits for the callback's end: the sample
+    is in the bag, then the KeyboardInterrupt ends the spin and the interrupt closes the bag.
+    Before, the KeyboardInterrupt cut the write short and the sample was lost (a fresh
+    clone's suite at load 5 had one speed sample missing before the last)."""
+    import signal
+    from vehicle_longdyn.nodes import common
+    bag = tmp_path / 'bag'
+    node = CoastdownNode(context=ros.context, parameter_overrides=[
+        Parameter('output', value=str(bag)), Parameter('sim_node', value=''),
+        Parameter('watch_only', value=True), Parameter('runs', value=1),
+        Parameter('start_speed', value=20.0), Parameter('end_speed', value=15.0)])
+    handler = common.InterruptOnce()
+    record = node._rec.record
+    signalled = []
+
+    def record_then_signal(topic, stamp_ns, value):
+        if topic == '/speed' and not signalled:
+            signalled.append(stamp_ns)
+            handler(signal.SIGINT, None)          # the signal comes in the middle of a write
+        return record(topic, stamp_ns, value)
+
+    node._rec.record = record_then_signal
+    speed = node._recorder('speed')
+    stamps = [time.time_ns() + k * 10_000_000 for k in range(3)]
+    try:
+        speed(Float64(data=22.0), {'source_timestamp': stamps[0]})   # recorded, interrupted
+        pytest.fail('no KeyboardInterrupt after the callback')
+    except KeyboardInterrupt:
+        pass
+    finally:
+        common._DEFERRAL.depth, common._DEFERRAL.pending = 0, False
+    with pytest.raises(KeyboardInterrupt):                # outside a callback: at once
+        common.InterruptOnce()(signal.SIGINT, None)
+    assert node.interrupted() == 0
+    node.destroy_node()
+    got = read_bag(bag, ['/speed'])['/speed']
+    assert got.times_ns.tolist() == stamps[:1] and got.values.tolist() == [22.0]
+    assert read_metadata(bag, '/coastdown/metadata')['ended_by'] == 'interrupted'

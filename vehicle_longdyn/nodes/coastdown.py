@@ -103,8 +103,9 @@ from vehicle_longdyn.interfaces import (CLOCK_TOPIC, COASTDOWN_RECORDED_TOPICS, 
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.io.recorder import ClockStamper, TopicRecorder
-from vehicle_longdyn.nodes.common import (INPUT_QOS, MARKER_QOS, METADATA_QOS, one_line,
-                                          RECORD_QOS, run_node, Throttle)
+from vehicle_longdyn.nodes.common import (INPUT_QOS, interrupts_deferred, MARKER_QOS,
+                                          METADATA_QOS, one_line, RECORD_QOS, run_node,
+                                          Throttle)
 from vehicle_longdyn.nodes.help import NodeHelp
 from vehicle_longdyn.nodes.parameter_services import start_parameter_services
 from vehicle_longdyn.nodes.parameters import declare_parameters
@@ -217,19 +218,22 @@ class CoastdownNode(Node):
             if not self._bag.is_open:
                 return
             source_ns = int(info.get('source_timestamp', 0) or 0) if info else 0
-            if self._use_sim_time and source_ns > 0:
-                self._stamper.push(source_ns, (name, msg.data), stream=name)
-                self._flush()
-            else:
-                # Wall time: the publication time itself (the node clock is system time).
-                self._handle(name, msg.data, source_ns or self.get_clock().now().nanoseconds)
+            with interrupts_deferred():      # a message taken is recorded, then Ctrl-C
+                if self._use_sim_time and source_ns > 0:
+                    self._stamper.push(source_ns, (name, msg.data), stream=name)
+                    self._flush()
+                else:
+                    # Wall time: the publication time itself (the node clock is system time).
+                    self._handle(name, msg.data, source_ns or self.get_clock().now().nanoseconds)
         return callback
 
     def _on_clock(self, msg, info) -> None:
         """Sim time: remember which sim time was current at which publication (wall) time."""
         source_ns = int(info.get('source_timestamp', 0) or 0) if info else 0
-        if self._stamper.on_clock(source_ns, msg.clock.sec * NS_PER_S + msg.clock.nanosec):
-            self._flush()
+        sim_ns = msg.clock.sec * NS_PER_S + msg.clock.nanosec
+        with interrupts_deferred():          # the messages it releases are recorded
+            if self._stamper.on_clock(source_ns, sim_ns):
+                self._flush()
 
     def _flush(self, everything: bool = False) -> None:
         """Handle, in publication order, the messages published before the newest /clock
@@ -442,11 +446,8 @@ class CoastdownNode(Node):
         self._closing = True                # record what is held, decide nothing more
         if self._bag.is_open:
             self._flush(everything=True)
-        # The run ends at its last speed sample: what the bag holds of it, and the instant
-        # of the speed the marker gives. A node that fell behind a fast sim (a stall) may
-        # have samples still in transit when the signal comes; those are not in the bag, and
-        # the run does not claim them (its end would be the newest stamp of any topic,
-        # such as the node's own commands).
+        # The run ends at its last speed sample (the marker's instant and speed): samples
+        # still in transit (a node behind a fast sim) are not in the bag nor claimed by it.
         if self._last_speed_ns is None:
             actions = self.procedure.interrupt(self._last_ns)
         else:

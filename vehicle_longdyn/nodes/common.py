@@ -114,6 +114,41 @@ def _ignore_signal(signum, frame) -> None:
     """A signal that has nothing left to stop."""
 
 
+class _Deferral:
+    depth = 0            # the main thread's nesting of interrupts_deferred()
+    pending = False      # a SIGINT came inside it: raised when the outermost one ends
+
+
+_DEFERRAL = _Deferral()
+
+
+class interrupts_deferred:   # noqa: N801 - a context manager, named for its with-statement
+    """A section of the main thread that a SIGINT does not cut short: its KeyboardInterrupt
+    (:class:`InterruptOnce`) is raised when the outermost such section ends, not wherever
+    the signal found the code. The coast-down node records each message it takes in one: an
+    interrupt between taking a sample and writing it lost that sample from the bag (a fresh
+    clone's suite at load 5: one sample missing before the last). In other threads a no-op
+    (signals are handled in the main thread)."""
+
+    __slots__ = ('_main',)
+
+    def __enter__(self):
+        self._main = threading.current_thread() is threading.main_thread()
+        if self._main:
+            _DEFERRAL.depth += 1
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if not self._main:
+            return False
+        _DEFERRAL.depth -= 1
+        if _DEFERRAL.depth == 0 and _DEFERRAL.pending:
+            _DEFERRAL.pending = False
+            if exc_type is None:
+                raise KeyboardInterrupt
+        return False
+
+
 class InterruptOnce:
     """SIGINT raises KeyboardInterrupt once; after that, or once the node is stopping, never.
 
@@ -125,7 +160,8 @@ class InterruptOnce:
     down and then calls it): the first SIGINT of a running node interrupts the spin as before;
     a later one, or any SIGINT after :meth:`stopping` (a SIGTERM, the end of the spin), is
     ignored. After rclpy's shutdown, :meth:`exiting` ignores SIGINT and SIGTERM for the rest
-    of the process (rclpy restores SIGTERM's default, which would kill the exit).
+    of the process (rclpy restores SIGTERM's default, which would kill the exit). Inside
+    :class:`interrupts_deferred` the KeyboardInterrupt waits for the section's end.
     """
 
     def __init__(self):
@@ -135,6 +171,9 @@ class InterruptOnce:
     def __call__(self, signum, frame) -> None:
         if not self.stopped:
             self.stopped = True
+            if _DEFERRAL.depth > 0:
+                _DEFERRAL.pending = True
+                return
             raise KeyboardInterrupt
 
     def install(self) -> None:
@@ -224,5 +263,5 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
 
 
 __all__ = ['INPUT_QOS', 'OUTPUT_QOS', 'SIM_OUTPUT_QOS', 'CLOCK_QOS', 'CLOCK_SUB_QOS',
-           'RECORD_QOS', 'MARKER_QOS', 'METADATA_QOS', 'InterruptOnce', 'run_node', 'Throttle',
-           'one_line', 'shutting_down']
+           'RECORD_QOS', 'MARKER_QOS', 'METADATA_QOS', 'InterruptOnce', 'interrupts_deferred',
+           'run_node', 'Throttle', 'one_line', 'shutting_down']
