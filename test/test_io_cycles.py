@@ -119,3 +119,26 @@ def test_a_cycle_added_or_removed_within_one_time_stamp_of_the_directory_is_seen
     assert cycles.list_speed_cycles() == ['second']
     monkeypatch.setattr(cycles.os, 'listdir', lambda _: pytest.fail('listed again'))
     assert cycles.list_speed_cycles() == ['second']
+
+
+def test_a_cycle_rewritten_at_the_same_size_within_one_time_stamp_is_read_again(tmp_path,
+                                                                                monkeypatch):
+    """A shipped cycle file rewritten at the same size and given back its old modification
+    time (a file system with coarse stamps) is parsed again: a file changed within
+    ``RACY_NS`` is not kept; an old one is kept (parsed once)."""
+    import os
+    from vehicle_longdyn.io import cycles
+    monkeypatch.setattr(cycles, 'cycles_dir', lambda: str(tmp_path))
+    path = tmp_path / 'mine.csv'
+    path.write_text('time_s,speed_m_per_s\n0,0\n1,2\n')
+    stamp = os.stat(path).st_mtime_ns
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 2.0]
+    path.write_text('time_s,speed_m_per_s\n0,0\n1,3\n')      # the same size
+    os.utime(path, ns=(stamp, stamp))
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 3.0]
+    old = stamp - 2 * cycles.RACY_NS
+    os.utime(path, ns=(old, old))
+    os.utime(tmp_path, ns=(old, old))
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 3.0]
+    monkeypatch.setattr(cycles, '_parse_speed_cycle', lambda p: pytest.fail('parsed again'))
+    assert list(load_speed_cycle('mine')[1]) == [0.0, 3.0]

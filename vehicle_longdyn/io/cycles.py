@@ -56,7 +56,13 @@ RACY_NS = 3_000_000_000
 """A listing is kept only once the directory's modification time is this much older than the
 clock (as git treats a "racy" index entry): a file system's time stamps can be coarse (a
 kernel tick, 2 s on FAT), so a second change within one stamp would leave the key as it was;
-a directory changed since is listed on every call until it is older than this."""
+a directory (a cycle file) changed since is listed (parsed) on every call until it is older
+than this."""
+
+
+def _settled(mtime_ns: int) -> bool:
+    """Whether a stat key with this modification time may be kept (:data:`RACY_NS`)."""
+    return time.time_ns() - mtime_ns > RACY_NS
 
 
 def _shipped_names() -> Tuple[str, ...]:
@@ -75,7 +81,7 @@ def _shipped_names() -> Tuple[str, ...]:
     except OSError:
         return ()
     listed = tuple(sorted(n[:-4] for n in names if n.endswith('.csv')))
-    if time.time_ns() - st.st_mtime_ns > RACY_NS:
+    if _settled(st.st_mtime_ns):
         _LISTED[directory] = (key, listed)
     else:
         _LISTED.pop(directory, None)
@@ -122,14 +128,15 @@ def load_speed_cycle(name_or_path: str) -> Tuple[np.ndarray, np.ndarray]:
     if known is not None and known[0] == key:
         return known[1].copy(), known[2].copy()
     time_s, speed = _parse_speed_cycle(path)
-    if key is not None:
+    if key is not None and _settled(key[2]):
         _SHIPPED_PARSED[path] = (key, time_s.copy(), speed.copy())
     return time_s, speed
 
 
 #: shipped cycle file -> (its stat key, time_s, speed_m_per_s): a shipped cycle is parsed once
 #: per process (1.5 ms for UDDS; ``drive_cycle(config, 'udds')`` looks it up on every call);
-#: a file whose size or modification time changed is parsed again
+#: a file whose size or modification time changed is parsed again (one changed within
+#: :data:`RACY_NS` on every call)
 _SHIPPED_PARSED: dict = {}
 
 

@@ -127,8 +127,11 @@ class interrupts_deferred:   # noqa: N801 - a context manager, named for its wit
     (:class:`InterruptOnce`) is raised when the outermost such section ends, not wherever
     the signal found the code. The coast-down node records each message it takes in one: an
     interrupt between taking a sample and writing it lost that sample from the bag (a fresh
-    clone's suite at load 5: one sample missing before the last). In other threads a no-op
-    (signals are handled in the main thread)."""
+    clone's suite at load 5: one sample missing before the last). A section that ends with
+    an exception raises that one, not the KeyboardInterrupt (``run_node`` takes an exception
+    while rclpy shuts down for the interrupt). In other threads a no-op (signals are handled
+    in the main thread). What it does not cover: a SIGINT after rclpy took a message and
+    before its callback entered the section, or in a timer's callback."""
 
     __slots__ = ('_main',)
 
