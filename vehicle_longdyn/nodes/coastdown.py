@@ -590,10 +590,10 @@ def main(args=None) -> int:
     0 when the runs are done or on Ctrl-C/SIGTERM, 1 when the test fails (start speed not
     reached, sim gone), 2 on bad parameters.
     """
-    return run_node(CoastdownNode, args=args, prog='coastdown',
-                    until=lambda node: node.finished,
+    return run_node(CoastdownNode, args=args, prog='coastdown', node_help=HELP,
+                    until=lambda node: node.finished, whole_callbacks=True,
                     exit_status=lambda node: node.exit_status,
-                    on_interrupt=lambda node: node.interrupted(), node_help=HELP)
+                    on_interrupt=lambda node: node.interrupted())
 
 
 if __name__ == '__main__':

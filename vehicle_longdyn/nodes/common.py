@@ -7,6 +7,7 @@ when a parameter is bad; :func:`run_node` turns that into one line on stderr and
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
 import re
@@ -131,7 +132,8 @@ class interrupts_deferred:   # noqa: N801 - a context manager, named for its wit
     an exception raises that one, not the KeyboardInterrupt (``run_node`` takes an exception
     while rclpy shuts down for the interrupt). In other threads a no-op (signals are handled
     in the main thread). What it does not cover: a SIGINT after rclpy took a message and
-    before its callback entered the section, or in a timer's callback."""
+    before its callback entered the section, or in a timer's callback (``run_node``'s
+    ``whole_callbacks`` covers those)."""
 
     __slots__ = ('_main',)
 
@@ -202,7 +204,7 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
              prog: str = 'node', *, until: Optional[Callable[[Node], Future]] = None,
              exit_status: Callable[[Node], int] = lambda node: 0,
              on_interrupt: Callable[[Node], Optional[int]] = lambda node: None,
-             node_help: Optional[NodeHelp] = None) -> int:
+             node_help: Optional[NodeHelp] = None, whole_callbacks: bool = False) -> int:
     """Run a node with the Jazzy ``main()`` pattern and return the exit status.
 
     The node spins until shutdown, or with ``until`` until the future it returns for the node
@@ -212,7 +214,11 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
     on stderr, no traceback) when the command line or the params file is bad.
     ``on_interrupt`` may return another status (the coast-down node: 1 when its bag could not
     be finished). With ``node_help``, ``-h``/``--help`` prints it and returns 0 before
-    anything starts.
+    anything starts. With ``whole_callbacks`` the spin is one :class:`interrupts_deferred`
+    section: a SIGINT never cuts a callback short (or the executor between taking a message
+    and running its callback); rclpy's handler has shut the context down, the spin ends after
+    the callback in progress, and the interrupt follows (the coast-down node's recording:
+    every message taken is in the bag). For nodes whose callbacks are short.
     """
     argv = sys.argv if args is None else args
     if print_help_if_asked(node_help, argv):
@@ -235,10 +241,12 @@ def run_node(node_factory: Callable[[], Node], args: Optional[list] = None,
     try:
         node = node_factory()
         gc.freeze()   # start-up objects out of the collector's way: fewer pauses at run time
-        if until is None:
-            rclpy.spin(node)
-        else:
-            rclpy.spin_until_future_complete(node, until(node))
+        with interrupts_deferred() if whole_callbacks else contextlib.nullcontext():
+            if until is None:
+                rclpy.spin(node)
+            else:
+                rclpy.spin_until_future_complete(node, until(node))
+        if until is not None:
             interrupts.stopping()   # the run is over: a SIGINT now must not mark it interrupted
             status = exit_status(node)
     except ConfigError as exc:
