@@ -103,6 +103,26 @@ def ros_domain(monkeypatch):
         release_domain_id(domain)
 
 
+def forked_child_status(lock, child: Callable[[], bool], alarm_s: int = 10) -> int:
+    """Fork while holding ``lock`` (as if another thread were inside the code it guards) and
+    run ``child()`` in the child: the child's exit code, 0 if it returned true, 2 if false,
+    and -SIGALRM if it hung for ``alarm_s`` (e.g. on the copied lock)."""
+    import warnings
+    with lock:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', DeprecationWarning)     # fork of a threaded process
+            pid = os.fork()
+        if pid == 0:                                  # the child
+            status = 3
+            try:
+                signal.alarm(alarm_s)
+                status = 0 if child() else 2
+            finally:
+                os._exit(status)
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status)
+
+
 def installed_executable(name: str) -> str:
     """Return the colcon-installed executable (what ``ros2 run vehicle_longdyn NAME`` runs)."""
     from ament_index_python.packages import get_package_prefix

@@ -189,24 +189,14 @@ def test_a_forked_child_does_not_inherit_a_held_lock_or_the_parents_blocks():
     a lock of its own and no kept blocks: the child's first block is new memory, handed out at
     once (before, the child waited forever on the copied lock). The child reports by its exit
     status; an alarm ends it if it hangs."""
-    import os
-    import signal
-    import warnings
+    from conftest import forked_child_status
     kept = blocks.output_block(N_OUT, ROWS)
     del kept                                          # free in the parent's pool
     assert blocks.kept_bytes() > 0
-    with blocks._LOCK:                                # "another thread" inside output_block
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', DeprecationWarning)     # fork of a threaded process
-            pid = os.fork()
-        if pid == 0:                                  # the child
-            status = 3
-            try:
-                signal.alarm(10)
-                fresh = blocks.kept_bytes() == 0
-                block = blocks.output_block(N_OUT, ROWS)
-                status = 0 if fresh and block.shape == (N_OUT, ROWS) else 2
-            finally:
-                os._exit(status)
-    _, status = os.waitpid(pid, 0)
-    assert os.waitstatus_to_exitcode(status) == 0
+
+    def child():
+        fresh = blocks.kept_bytes() == 0
+        return fresh and blocks.output_block(N_OUT, ROWS).shape == (N_OUT, ROWS)
+
+    # "another thread" inside output_block
+    assert forked_child_status(blocks._LOCK, child) == 0

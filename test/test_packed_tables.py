@@ -193,22 +193,12 @@ def test_a_forked_child_does_not_inherit_a_held_cache_lock():
     """A fork while another thread stores a value (the cache's lock held) leaves the child a
     lock of its own: its next ``get`` returns (before, it waited forever on the copied lock).
     The child reports by its exit status; an alarm ends it if it hangs."""
-    import os
-    import signal
-    import warnings
+    from conftest import forked_child_status
     cache = packed_tables.BitsCache(kept=2)
     cache.get(b'a', lambda: 'a')
-    with cache._lock:                                 # "another thread" storing a value
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', DeprecationWarning)     # fork of a threaded process
-            pid = os.fork()
-        if pid == 0:                                  # the child
-            status = 3
-            try:
-                signal.alarm(10)
-                ok = cache.get(b'a', lambda: 'built') == 'a' and cache.get(b'b', lambda: 'b')
-                status = 0 if ok == 'b' else 2
-            finally:
-                os._exit(status)
-    _, status = os.waitpid(pid, 0)
-    assert os.waitstatus_to_exitcode(status) == 0
+
+    def child():
+        return cache.get(b'a', lambda: 'built') == 'a' and cache.get(b'b', lambda: 'b') == 'b'
+
+    # "another thread" storing a value
+    assert forked_child_status(cache._lock, child) == 0
