@@ -279,8 +279,8 @@ def test_speed_cycle_check_is_the_numpy_condition():
         if trial % 7 == 0:
             tt[1] = tt[0]
         with np.errstate(invalid='ignore'):
-            want = not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt))
-                        or np.any(vt < 0))
+            want = not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt))
+                        or not np.all(np.isfinite(vt)) or np.any(vt < 0))
         assert C.speed_cycle_ok(tt, vt) == want, (tt, vt)
         verdicts.add(want)
     assert verdicts == {True, False}
@@ -289,7 +289,8 @@ def test_speed_cycle_check_is_the_numpy_condition():
 @pytest.mark.parametrize('tt, vt', [
     ([0.0, 1.0, 2.0], [0.0, np.nan, 1.0]), ([0.0, 1.0, 2.0], [0.0, -0.5, 1.0]),
     ([0.0, 1.0, 2.0], [0.0, np.inf, 1.0]), ([0.0, 1.0, 1.0], [0.0, 1.0, 1.0]),
-    ([0.0, 2.0, 1.0], [0.0, 1.0, 1.0])])
+    ([0.0, 2.0, 1.0], [0.0, 1.0, 1.0]), ([0.0, 1.0, np.nan], [0.0, 1.0, 2.0]),
+    ([0.0, 1.0, np.inf], [0.0, 1.0, 2.0])])
 def test_a_bad_speed_cycle_is_refused_in_one_line(tt, vt):
     with pytest.raises(ValueError, match='^speed cycle must have increasing time and finite '
                                          'speeds >= 0$'):

@@ -341,10 +341,12 @@ def grid_columns(gear_channel, out_every, physics_rate_hz, time_s, gear):
 
 @jit
 def speed_cycle_ok(tt, vt):
-    """``not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(vt)) or np.any(vt < 0))``:
-    the speed cycle's times increase and its speeds are finite and >= 0, in one pass."""
+    """``not (np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)) or not
+    np.all(np.isfinite(vt)) or np.any(vt < 0))``: the speed cycle's times are finite and
+    increase and its speeds are finite and >= 0, in one pass (a NaN time, which no
+    difference flags, ended in a bare "cannot convert float NaN to integer")."""
     for i in range(tt.shape[0]):
-        if not (math.isfinite(vt[i]) and vt[i] >= 0.0):
+        if not (math.isfinite(tt[i]) and math.isfinite(vt[i]) and vt[i] >= 0.0):
             return False
         if i > 0 and tt[i] - tt[i - 1] <= 0.0:
             return False
