@@ -35,12 +35,37 @@ def test_a_block_is_a_contiguous_float64_array_on_a_huge_page_boundary():
     assert blocks.kept_bytes() >= out.nbytes
     before = blocks.kept_bytes()
     small = blocks.output_block(N_OUT, 100)        # below MIN_BYTES: np.empty, not kept
+    assert small.nbytes < blocks.MIN_BYTES
     assert small.shape == (N_OUT, 100) and small.flags.c_contiguous
     assert blocks.kept_bytes() == before
     del out
     before = blocks.kept_bytes()
-    blocks.output_block(N_OUT, 1000)
+    blocks.output_block(N_OUT, 100)
     assert blocks.kept_bytes() == before
+
+
+def test_a_block_below_the_huge_page_size_is_kept_and_recycled_without_the_alignment():
+    """From MIN_BYTES to HUGE_MIN_BYTES (a drive's control-rate columns, its temporaries): kept
+    and handed out again once nothing refers to it, its size counted as its own bytes."""
+    rows = blocks.MIN_BYTES // 8 + 7
+    out = blocks.output_block(1, rows)
+    assert out.nbytes < blocks.HUGE_MIN_BYTES
+    assert out.shape == (1, rows) and out.dtype == np.float64 and out.flags.c_contiguous
+    assert blocks.kept_bytes() == out.nbytes
+    out[...] = 3.0
+    first = address(out)
+    row = out[0, 5:]
+    del out
+    again = blocks.output_block(1, rows)              # the first is in use (a view of it)
+    assert address(again) != first and not np.shares_memory(again, row)
+    assert blocks.kept_bytes() == 2 * again.nbytes
+    again[...] = -1.0
+    assert np.all(row == 3.0)
+    second = address(again)
+    del row, again
+    reused = [blocks.output_block(1, rows), blocks.output_block(1, rows)]   # both free now
+    assert {address(a) for a in reused} == {first, second}
+    assert blocks.kept_bytes() == 2 * reused[0].nbytes                      # no new memory
 
 
 @pytest.mark.parametrize('keep', ['row', 'slice', 'memoryview', 'view of a view'])
@@ -97,10 +122,10 @@ def test_what_is_kept_stays_within_its_bounds(monkeypatch):
     blocks.release()
     blocks.output_block(N_OUT, ROWS)
     clock[0] += blocks.MAX_IDLE_S - 1.0
-    blocks.output_block(N_OUT, 1000)
+    blocks.output_block(N_OUT, 100)
     assert blocks.kept_bytes() > 0                       # not idle for long enough yet
     clock[0] += blocks.MAX_IDLE_S + 1.0                  # idle for longer than allowed
-    blocks.output_block(N_OUT, 1000)                       # any call lets the idle ones go
+    blocks.output_block(N_OUT, 100)                        # any call lets the idle ones go
     assert blocks.kept_bytes() == 0
 
 
@@ -126,14 +151,14 @@ def test_threads_never_share_a_block_in_use():
     assert errors == []
 
 
-def poison_free_blocks(rows):
+def poison_free_blocks(rows, channels=N_OUT):
     """Fill every free kept block of ``rows`` rows with NaN (each taken in turn, all held
     until the pool has to make new memory) and free them again: a run on one of them that left
     an element unwritten shows a NaN. Returns a test of an array's being in one of them."""
     held = []
     before = blocks.kept_bytes()
     while not held or blocks.kept_bytes() == before:
-        held.append(blocks.output_block(N_OUT, rows))
+        held.append(blocks.output_block(channels, rows))
         held[-1][...] = np.nan
     spans = [(address(block), address(block) + block.nbytes) for block in held]
     return lambda a: any(lo <= address(a) < hi for lo, hi in spans)
@@ -200,3 +225,49 @@ def test_a_forked_child_does_not_inherit_a_held_lock_or_the_parents_blocks():
 
     # "another thread" inside output_block
     assert forked_child_status(blocks._LOCK, child) == 0
+
+
+def drive_columns(run):
+    """Every array of a CycleRun but its result's: the pedals and the driver's record."""
+    return {**{f'pedals.{name}': getattr(run.pedals, name)
+               for name in ('time_s', 'throttle', 'brake', 'gear', 'road_grade')},
+            **{f'drive.{name}': getattr(run.drive, name)
+               for name in ('time_s', 'speed_m_per_s', 'target_speed_m_per_s',
+                            'engine_speed_rad_per_s', 'gear')}}
+
+
+def test_a_drive_s_columns_are_recycled_memory_of_their_own():
+    """A drive's control-rate columns (its pedals and record) come from one recycled block:
+    two live runs share no memory, the columns of one run alias nothing but the two times
+    (the pedals' and the record's, one array as before), and a run on a poisoned recycled
+    block gives the columns of a run on fresh memory, bit for bit, dtypes and flags too."""
+    from vehicle_longdyn.driver.controller import N_COLUMNS
+    config = vl.load_config('sedan')
+    other = vl.config_from_flat({'vehicle.mass': config.vehicle.mass_kg + 200.0}, base=config)
+    vl.drive_cycle(config, 'udds')              # compiled first (as above)
+    blocks.release()
+    fresh = vl.drive_cycle(config, 'udds')
+    columns = drive_columns(fresh)
+    n = columns['pedals.time_s'].size
+    assert columns['pedals.time_s'] is columns['drive.time_s']
+    names = list(columns)
+    for a in range(len(names)):
+        for b in range(a):
+            if {names[a], names[b]} != {'pedals.time_s', 'drive.time_s'}:
+                assert not np.shares_memory(columns[names[a]], columns[names[b]]), names[a:b]
+    want = {k: np.array(v) for k, v in columns.items()}
+    flags = {k: (v.dtype, v.shape, v.flags.writeable, v.flags.c_contiguous)
+             for k, v in columns.items()}
+    held = drive_columns(vl.drive_cycle(other, 'udds'))     # while the first is alive
+    for k in held:
+        for j in columns:
+            assert not np.shares_memory(held[k], columns[j]), (k, j)
+    at = address(columns['pedals.throttle'])
+    del fresh, columns
+    poisoned = poison_free_blocks(n, N_COLUMNS)
+    again = drive_columns(vl.drive_cycle(config, 'udds'))
+    assert address(again['pedals.throttle']) == at and poisoned(again['drive.speed_m_per_s'])
+    for k, v in again.items():
+        assert (v.dtype, v.shape, v.flags.writeable, v.flags.c_contiguous) == flags[k], k
+        np.testing.assert_array_equal(v, want[k], err_msg=k)
+        assert v.dtype.kind == 'i' or np.all(np.isfinite(v)), k

@@ -26,6 +26,7 @@ from vehicle_longdyn.physics import kernel as K
 from vehicle_longdyn.physics import sources
 from vehicle_longdyn.physics import state as ST
 from vehicle_longdyn.physics import stepper
+from vehicle_longdyn.physics.blocks import output_block
 from vehicle_longdyn.physics.layout import guard_cache, jit, jit_inline
 from vehicle_longdyn.physics.vehicle import neutral_equivalent_mass_kg
 
@@ -353,7 +354,7 @@ def speed_cycle_ok(tt, vt):
     return True
 
 
-def ref_rows(d, tt, vt, n_rows):
+def ref_rows(d, tt, vt, n_rows, columns=None):
     """The target samples of every control period, the control instants and the target at
     each: ``(refs, times, target)``; ``refs`` holds :func:`control`'s ``refs`` of each
     period, one row per period, ``n_rows`` rows, pedal time 0 = the cycle's first sample,
@@ -362,10 +363,13 @@ def ref_rows(d, tt, vt, n_rows):
     :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same numbers to
     the bit), in compiled passes (:func:`fill_ref_rows`). Only the samples the control law
     reads: without a manual gearbox (``d[MANUAL]`` 0) no upshift look-ahead, the rows end at
-    ``REF_LOOK``."""
+    ``REF_LOOK``. ``columns``, if given, is a ``(3, n_rows)`` float64 block whose rows become
+    ``times``, ``target`` and the pass's scratch (the caller's recycled memory); ``refs`` is a
+    block of :func:`~vehicle_longdyn.physics.blocks.output_block` (438 KB on Fusion UDDS, a
+    temporary the next run gets again)."""
     n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
-    out = np.empty((n_rows, REF_LOOK + n_look))
-    times, target, scratch = np.empty((3, n_rows))
+    out = output_block(n_rows, REF_LOOK + n_look)
+    times, target, scratch = np.empty((3, n_rows)) if columns is None else columns
     fill_ref_rows(d, tt, vt, np.empty(tt.size - 1), out, times, target, scratch)
     return out, times, target
 

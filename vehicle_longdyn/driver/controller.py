@@ -64,6 +64,9 @@ from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divi
 from vehicle_longdyn.physics.records import (deprecated_aliases, MAX_ABS_GRADE, PedalCycle,
                                              SimResult)
 
+N_COLUMNS = 10
+"""Rows of a drive's block of control-rate columns (:meth:`Driver.drive`)."""
+
 __all__ = ['DriverParams', 'ControlState', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
 
 
@@ -349,25 +352,31 @@ class Driver:
         cs = np.array([start.integral, 1.0 if start.braking else 0.0, start.gear_cmd,
                        start.since_shift_s, start.wot_s])
         n = n_ctrl + 1
-        # every sample written by the loop (the last pedals after it): no zeroing pass
-        thr, brk = np.empty(n), np.empty(n)
-        gears, g_eng = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        speed, w_eng = np.empty(n), np.empty(n)
+        # the run's control-rate columns, one recycled block (physics.blocks: 1.1 MB on UDDS,
+        # no fresh memory per run): the control instants, the target and ref_rows' scratch,
+        # the pedals, the record, the grade; every sample written by the loop (the last
+        # pedals after it): no zeroing pass
+        columns = output_block(N_COLUMNS, n)
+        thr, brk, speed, w_eng = columns[3], columns[4], columns[7], columns[8]
+        gears, g_eng = columns[5].view(np.int64), columns[6].view(np.int64)
+        grades = columns[9]
+        grades.fill(grade)                  # np.full(n, grade)
         # channel-major (kernel.record), every row handed out is written (out[:, :rows]): no
         # zeroing pass over ~23 MB for UDDS; memory of a block no result uses any more
         out = output_block(K.N_OUT, n_ctrl * per // every + 1 if every else 1)
         ctl = stepper.control_memory(coarse)
         # (the last row: the target at the end; the control instants np.arange(n) * dt_ctrl;
         # the target np.interp(times + tt[0], tt, vt), to the bit)
-        refs, times, target = C.ref_rows(self._d, tt, vt, n)
+        refs, times, target = C.ref_rows(self._d, tt, vt, n, columns[:3])
         rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
                             self.torque_table, self.wot_table, self.v_grid, self.road_table,
                             THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
                             every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
                             w_eng, g_eng, ctl, np.zeros(THROTTLE_GRID.size), np.empty_like(s))
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
+        del refs                            # its block free for the next run
         pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
-                            road_grade=np.full(n, grade))
+                            road_grade=grades)
         # the target at the control instants is the trace report's at its samples when the
         # cycle starts at +0 s (np.interp(times + 0, tt, vt) is np.interp(times, tt - 0, vt))
         start_zero = tt[0] == 0.0 and math.copysign(1.0, tt[0]) > 0.0

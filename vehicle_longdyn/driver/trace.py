@@ -24,6 +24,7 @@ import numpy as np
 
 from vehicle_longdyn.driver.interp import interp_slopes, interp_walk
 from vehicle_longdyn.interfaces import KM_PER_H_TO_M_PER_S
+from vehicle_longdyn.physics.blocks import output_block
 from vehicle_longdyn.physics.layout import jit, jit_inline
 
 WLTP_SPEED_TOL_M_PER_S = 2.0 * KM_PER_H_TO_M_PER_S
@@ -302,10 +303,10 @@ def _report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s, target=None, check
     one-line error of :func:`_check`), not yet by the caller."""
     m = t.shape[0]
     known = target is not None
-    if known:
-        err, excess, square = np.empty((3, m))
+    if known:       # recycled memory (physics.blocks: 329 KB on Fusion UDDS, each run's again)
+        err, excess, square = output_block(3, m)
     else:
-        target, err, excess, square = np.empty((4, m))
+        target, err, excess, square = output_block(4, m)
     queues = np.empty((2, tt.size), dtype=np.int64)
     slopes = np.empty(tt.size - 1)
     k, n_bad = _pass(tt, vt, slopes, t, v, float(speed_tol_m_per_s), float(time_tol_s),

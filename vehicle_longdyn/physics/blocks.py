@@ -1,4 +1,5 @@
-"""The output blocks of long runs, recycled once no result refers to them (issue 13).
+"""The output blocks of long runs and a run's other large arrays, recycled once no array refers
+to them (issue 13).
 
 A run's output rows are one channel-major float64 block (``(N_OUT, rows)``, 23 MB for UDDS at
 100 Hz), and every field of its :class:`~vehicle_longdyn.physics.records.SimResult` is a view of
@@ -15,9 +16,20 @@ after another, a sweep) pays the fresh memory once.
 What it keeps: blocks no result uses, at most :data:`MAX_KEPT_BYTES` of them, each for at most
 :data:`MAX_IDLE_S` after it was last handed out (checked on every call). A block a result
 still uses is never handed out again: a block is free when the pool's own list is its only
-reference (every view of it, every result field, refers to it). Blocks start on a 2 MiB boundary
-so that transparent huge pages back all of them (numpy asks for them on large arrays): a dozen
-faults for a UDDS block instead of ~500.
+reference (every view of it, every result field, refers to it). Blocks of at least
+:data:`HUGE_MIN_BYTES` start on a 2 MiB boundary so that transparent huge pages back all of
+them (numpy asks for them on arrays that large): a dozen faults for a UDDS block instead of
+~500.
+
+The smaller arrays of a run come from here too, from :data:`MIN_BYTES` on: a drive's
+control-rate columns (its pedals and its record, ten arrays of 13,691 samples on UDDS, one
+block per run) and its temporaries (the target samples, the trace report's columns). From
+malloc they were 1.2 MB per run that the results kept at the top of glibc's heap (or of a
+worker thread's arena), given back to the system when a batch's results were dropped and
+faulted in again by the next batch: 232 page faults per ``drive_cycle`` on 1 thread and 265
+on 2 (``bench_batch``, Fusion UDDS), each a trip through the kernel's fault path under the
+process's memory-map lock, and on 2 threads every trim of an arena (``MADV_DONTNEED``) a TLB
+shootdown of the other core.
 """
 
 import os
@@ -28,11 +40,17 @@ import time
 import numpy as np
 
 HUGE_PAGE = 2 << 20
-"""Bytes: blocks start on this boundary."""
-MIN_BYTES = 4 << 20
-"""Smaller blocks are plain ``np.empty`` (numpy's own cache and malloc serve them well)."""
+"""Bytes: large blocks start on this boundary."""
+MIN_BYTES = 64 << 10
+"""Smaller blocks are plain ``np.empty`` (numpy's own cache and malloc's free lists serve
+them: glibc trims its heap only when more than its trim threshold, 128 KiB or more, is free
+at the top)."""
+HUGE_MIN_BYTES = 4 << 20
+"""Blocks of at least this many bytes start on a :data:`HUGE_PAGE` boundary (numpy asks for
+transparent huge pages from this size on)."""
 MAX_KEPT_BYTES = 256 << 20
-"""At most this much memory of blocks is kept for reuse (free or not)."""
+"""At most this much memory of blocks is kept for reuse (free or not): the blocks' own bytes,
+not the address space before and after a block that its alignment leaves untouched."""
 MAX_IDLE_S = 30.0
 """A kept block not handed out for this long is let go."""
 MAX_SLACK = 1.25
@@ -42,18 +60,19 @@ _RECYCLE = getattr(sys, '_is_gil_enabled', lambda: True)()
 """Whether blocks are recycled: a block is free when its reference count says so, which a
 free-threaded Python (no GIL) does not count exactly; there every block is new memory."""
 _LOCK = threading.Lock()
-# [owner, start, last handed out]: ``owner`` the array that owns the memory (every view of it
-# refers to it, numpy collapses a view of a view to its owner), the block's first element at
-# ``owner[start]`` (a 2 MiB boundary); oldest first
+# [owner, start, last handed out, size]: ``owner`` the array that owns the memory (every view
+# of it refers to it, numpy collapses a view of a view to its owner), the block's first
+# element at ``owner[start]`` (a 2 MiB boundary for a large block), ``size`` the element count
+# it was made for; oldest first
 _KEPT = []
 
 
 def output_block(channels: int, rows: int) -> np.ndarray:
     """An uninitialised C-contiguous float64 block ``(channels, rows)``, like ``np.empty``.
 
-    Large blocks come from a kept block no array refers to any more (its old contents left in
-    place: the caller writes every element it hands out), else from new memory starting on a
-    2 MiB boundary.
+    Blocks of :data:`MIN_BYTES` or more come from a kept block no array refers to any more
+    (its old contents left in place: the caller writes every element it hands out), else from
+    new memory, starting on a 2 MiB boundary from :data:`HUGE_MIN_BYTES` on.
     """
     n = channels * rows
     now = time.monotonic()
@@ -63,18 +82,21 @@ def output_block(channels: int, rows: int) -> np.ndarray:
             return np.empty((channels, rows))
         entry = _take(n, now)
         if entry is None:
-            owner = np.empty(n + HUGE_PAGE // 8)
-            entry = [owner, (-owner.ctypes.data % HUGE_PAGE) // 8, now]
+            if n * 8 < HUGE_MIN_BYTES:
+                entry = [np.empty(n), 0, now, n]
+            else:
+                owner = np.empty(n + HUGE_PAGE // 8)
+                entry = [owner, (-owner.ctypes.data % HUGE_PAGE) // 8, now, n]
             _KEPT.append(entry)
             _trim(now)
-        owner, start, _ = entry
+        owner, start, _, _ = entry
         return owner[start:start + n].reshape(channels, rows)
 
 
 def kept_bytes() -> int:
     """The memory of the blocks kept now (free or in use), bytes."""
     with _LOCK:
-        return sum(entry[0].nbytes for entry in _KEPT)
+        return 8 * sum(entry[3] for entry in _KEPT)
 
 
 def release() -> None:
@@ -103,8 +125,8 @@ if hasattr(os, 'register_at_fork'):
 
 def _take(n: int, now: float):
     for i in range(len(_KEPT)):
-        made_for = _KEPT[i][0].size - HUGE_PAGE // 8      # the n it was made for
-        if made_for <= MAX_SLACK * n and n <= _KEPT[i][0].size - _KEPT[i][1] and _free(i):
+        made_for = _KEPT[i][3]
+        if n <= made_for <= MAX_SLACK * n and _free(i):
             entry = _KEPT.pop(i)
             entry[2] = now
             _KEPT.append(entry)
@@ -113,10 +135,10 @@ def _take(n: int, now: float):
 
 
 def _trim(now: float) -> None:
-    total = sum(entry[0].nbytes for entry in _KEPT)
+    total = 8 * sum(entry[3] for entry in _KEPT)
     i = 0
     while i < len(_KEPT):
         if total > MAX_KEPT_BYTES or now - _KEPT[i][2] > MAX_IDLE_S:
-            total -= _KEPT.pop(i)[0].nbytes
+            total -= 8 * _KEPT.pop(i)[3]
         else:
             i += 1
