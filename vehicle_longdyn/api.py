@@ -291,7 +291,8 @@ def _single_cycle(cycle) -> bool:
 
 def _run_batch(fn, jobs: list, workers: Optional[int]) -> list:
     """``fn(*job)`` for every job, in order, on ``workers`` threads (the compiled loops release
-    the GIL, so the threads run on every core); the first failure is raised naming its item.
+    the GIL, so the threads run on every core; :mod:`~vehicle_longdyn.batch_threads`); the
+    first failure is raised naming its item.
     """
     def one(index, job):
         try:
@@ -303,13 +304,11 @@ def _run_batch(fn, jobs: list, workers: Optional[int]) -> list:
     if n_threads == 1:
         results = [one(i, job) for i, job in enumerate(jobs)]
     else:
-        from concurrent.futures import ThreadPoolExecutor
-
+        from vehicle_longdyn.batch_threads import run_jobs
         from vehicle_longdyn.physics.layout import materialize
         materialize()     # numba's code releases the GIL; the precompiled entries do not
-        with ThreadPoolExecutor(max_workers=n_threads,
-                                thread_name_prefix='vehicle_longdyn') as pool:
-            results = list(pool.map(one, range(len(jobs)), jobs))
+        # the calling thread and n_threads - 1 workers kept between batches
+        results = run_jobs(lambda i: one(i, jobs[i]), len(jobs), n_threads)
     for result in results:
         if isinstance(result, _Failure):
             result.throw()

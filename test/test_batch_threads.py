@@ -1,0 +1,95 @@
+"""The batch functions' threads (issue 13, ``vehicle_longdyn/batch_threads.py``): every job runs
+once and its result lands at its index, the workers are kept between batches and end when idle,
+an exception other than ``Exception`` stops the batch, and a forked child makes workers of its
+own. The oracle is the serial list of the jobs' results and the threads' identities."""
+
+import threading
+import time
+
+import pytest
+
+from vehicle_longdyn import batch_threads as bt
+
+
+def workers_alive():
+    return [t for t in threading.enumerate() if t.name.startswith('vehicle_longdyn_')]
+
+
+@pytest.mark.parametrize('n_threads', [1, 2, 3, 8])
+def test_every_job_runs_once_and_lands_at_its_index(n_threads):
+    ran = []
+    lock = threading.Lock()
+
+    def job(i):
+        with lock:
+            ran.append(i)
+        time.sleep(0.001 * (i % 3))
+        return i * i
+
+    assert bt.run_jobs(job, 20, n_threads) == [i * i for i in range(20)]
+    assert sorted(ran) == list(range(20))
+    assert bt.run_jobs(job, 0, n_threads) == []
+
+
+def test_the_workers_are_kept_between_batches_and_the_caller_is_one_of_the_threads():
+    seen = set()
+    lock = threading.Lock()
+
+    def ident(i):          # each thread's first job waits for the other two: 3 threads run
+        with lock:
+            seen.add(threading.get_ident())
+        deadline = time.monotonic() + 10.0
+        while len(seen) < 3 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        return threading.get_ident()
+
+    first = set(bt.run_jobs(ident, 12, 3))
+    assert threading.get_ident() in first and len(first) == 3
+    idle, made = bt.idle_workers(), bt._MADE[0]
+    assert idle >= 2
+    seen.clear()
+    again = set(bt.run_jobs(ident, 12, 3))
+    assert again == first                          # the same two workers, no new thread
+    assert bt.idle_workers() == idle and bt._MADE[0] == made
+
+
+def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
+    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
+    n = bt.idle_workers() + 2          # every idle worker and a new one: all wait IDLE_S next
+    bt.run_jobs(lambda i: i, 2 * n, n)
+    deadline = time.monotonic() + 10.0
+    while (bt.idle_workers() or workers_alive()) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert bt.idle_workers() == 0 and workers_alive() == []
+    assert bt.run_jobs(lambda i: -i, 3, 2) == [0, -1, -2]    # new workers when none is idle
+
+
+def test_an_exception_that_is_not_an_exception_stops_the_batch():
+    started = []
+
+    def job(i):
+        started.append(i)
+        if i == 1:
+            raise KeyboardInterrupt
+        time.sleep(0.01)
+        return i
+
+    with pytest.raises(KeyboardInterrupt):
+        bt.run_jobs(job, 50, 2)
+    assert len(started) < 50                       # no job starts after it
+    assert bt.run_jobs(lambda i: i + 1, 4, 2) == [1, 2, 3, 4]   # the next batch runs
+
+
+def test_a_forked_child_runs_a_batch_on_workers_of_its_own():
+    """A fork (here while another thread holds the module's lock) leaves the child none of the
+    parent's workers: its batch starts new ones and completes (before, its jobs would have
+    gone to queues no thread reads). The child reports by its exit status."""
+    from conftest import forked_child_status
+    bt.run_jobs(lambda i: i, 4, 2)
+    assert bt.idle_workers() >= 1
+
+    def child():
+        return bt.idle_workers() == 0 and bt.run_jobs(lambda i: 2 * i, 6, 3) == [
+            0, 2, 4, 6, 8, 10]
+
+    assert forked_child_status(bt._LOCK, child) == 0
