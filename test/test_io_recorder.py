@@ -111,3 +111,29 @@ def test_clock_stamper_keeps_publication_order_across_streams_that_arrive_late()
     # streams that stopped (nothing within stale_ns of the newest clock) hold nothing back
     assert st.on_clock(2000, 200)
     assert st.ready() == [(40, ('speed', 4))]
+
+
+def test_clock_stamper_waits_for_a_topic_stalled_by_a_reliable_repair():
+    """The soak's trial 38 (2026-12-17): under load, speed stalled 2.3 s of wall time (a
+    reliable reader waiting for a lost sample sent again) while current_gear and /clock went
+    on. With the default stale_ns nothing of current_gear is written ahead of speed: every
+    message comes out in publication order, so the bag's chunks stay in time order."""
+    st = ClockStamper()
+    tick = 10_000_000                                  # the sim's ticks, 10 ms of wall apart
+    stall = 230                                        # speed's backlog: 2.3 s of ticks
+    out = []
+    for k in range(1, stall + 1):
+        assert st.on_clock(k * tick, 20 * k)           # sim time 20 per tick (RTF 2)
+        st.push(k * tick + 1, ('current_gear', k), stream='current_gear')
+        if k == 1:
+            st.push(k * tick + 2, ('speed', k), stream='speed')
+        out += st.ready()
+    for k in range(2, stall + 1):                      # the repair: speed's backlog arrives
+        st.push(k * tick + 2, ('speed', k), stream='speed')
+        out += st.ready()
+    assert st.on_clock((stall + 1) * tick, 20 * (stall + 1))
+    out += st.ready()
+    stamps = [stamp for stamp, _ in out]
+    assert stamps == sorted(stamps)
+    assert len(out) == 2 * stall - 1                   # only current_gear of the last tick waits
+    assert out[:3] == [(20, ('current_gear', 1)), (20, ('speed', 1)), (40, ('current_gear', 2))]

@@ -119,7 +119,12 @@ class ClockStamper:
     a subscriber that falls behind takes each topic's queue in its own order, so a message of
     one topic may arrive after a later one of another. A message is released only once every
     stream still delivering (its newest message published within ``stale_ns`` of the newest
-    clock sample) has delivered one published at or after it.
+    clock sample) has delivered one published at or after it. ``stale_ns`` (5 s) is longer
+    than a reliable DDS reader can stall one topic while it waits for a lost sample to be
+    sent again (Fast DDS's writers repeat their heartbeat every 3 s): under load such a topic
+    fell 2.3 s behind the others, and with the 0.5 s this had before, the others were
+    written ahead of it (chunks out of time order). A stream that really stopped holds the
+    others back for that long; they are then stamped as before.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
@@ -129,7 +134,7 @@ class ClockStamper:
     rather than stamped with the time of the message before it (a doubled stamp).
     """
 
-    def __init__(self, history: int = 20000, stale_ns: int = 500_000_000):
+    def __init__(self, history: int = 20000, stale_ns: int = 5_000_000_000):
         self._sources: List[int] = []
         self._values: List[int] = []
         self._pending: List[Tuple[int, int, Any, Optional[Hashable]]] = []
