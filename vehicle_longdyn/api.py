@@ -377,9 +377,12 @@ def drive_cycles(configs, cycles, *, physics_rate_hz: Optional[float] = None,
     """
     jobs = _pairs('configs', configs, _single_config, 'cycles', cycles, _single_cycle)
     prepared = []
+    read = {}       # a cycle given for many runs is read once (the calling thread's, serial)
     for index, (config, cycle) in enumerate(jobs):
         try:
-            prepared.append((_config(config), _speed_cycle(cycle)))
+            if id(cycle) not in read:
+                read[id(cycle)] = _speed_cycle(cycle)
+            prepared.append((_config(config), read[id(cycle)]))
         except Exception as exc:           # noqa: BLE001 - re-raised naming the item
             _Failure(index, exc).throw()
 
