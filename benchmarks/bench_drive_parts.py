@@ -47,7 +47,7 @@ PARTS = {
     'target samples': (compiled, 'ref_rows'),
     'compiled loop': (compiled, 'drive_loop'),
     'trace report': (controller, ('driven_trace_report', 'trace_report')),
-    'pedal cycle': (controller, 'PedalCycle'),
+    'pedal cycle': (controller, ('checked_pedal_cycle', 'PedalCycle')),
     'result': (controller, ('rows_result', 'result_from_rows')),
 }
 

@@ -136,9 +136,10 @@ def test_ref_rows_are_numpy_s_interp_of_the_control_times_to_the_bit(name, start
     vt = vt.copy()
     vt[100:103] = vt[100]                                    # a flat stretch
     n_ctrl = int((tt[-1] - tt[0]) * 10.0)
-    refs, times, target = C.ref_rows(d, tt, vt, n_ctrl + 1)
+    refs, times, target, times_ok = C.ref_rows(d, tt, vt, n_ctrl + 1)
     n_look = int(d[C.N_LOOK]) if drv.manual else 0
-    assert refs.shape == (n_ctrl + 1, C.REF_LOOK + n_look)
+    assert refs.shape == (C.REF_LOOK + n_look, n_ctrl + 1) and refs.flags.c_contiguous
+    assert times_ok
     assert n_look == (5 if name == 'sedan' else 0)
     t = np.arange(n_ctrl + 1) * d[C.DT_CTRL]
     assert times.dtype == np.float64 and np.array_equal(times.view(np.int64), t.view(np.int64))
@@ -147,7 +148,7 @@ def test_ref_rows_are_numpy_s_interp_of_the_control_times_to_the_bit(name, start
     times = [t + tt[0], t + d[C.LAUNCH_PREVIEW] + tt[0], t + d[C.PREVIEW] + tt[0],
              t + d[C.PREVIEW] + d[C.DT_CTRL] + tt[0]]
     times += [t + i * 0.5 + tt[0] for i in range(n_look)]
-    _bits_equal(refs, np.interp(np.stack(times, axis=1), tt, vt))
+    _bits_equal(refs, np.interp(np.stack(times), tt, vt))
 
 
 def test_ref_rows_with_a_preview_interpolate_its_own_times():
@@ -157,11 +158,11 @@ def test_ref_rows_with_a_preview_interpolate_its_own_times():
     d = drv._d
     tt, vt = load_speed_cycle('nedc')
     n = int(tt[-1] * 10.0) + 1
-    refs, _, _ = C.ref_rows(d, tt, vt, n)
+    refs = C.ref_rows(d, tt, vt, n)[0]
     t = np.arange(n) * d[C.DT_CTRL]
-    _bits_equal(refs[:, C.REF_PRE0], np.interp(t + 0.35 + tt[0], tt, vt))
-    _bits_equal(refs[:, C.REF_PRE1], np.interp(t + 0.35 + d[C.DT_CTRL] + tt[0], tt, vt))
-    assert not np.array_equal(refs[:, C.REF_PRE0], refs[:, C.REF_NOW])
+    _bits_equal(refs[C.REF_PRE0], np.interp(t + 0.35 + tt[0], tt, vt))
+    _bits_equal(refs[C.REF_PRE1], np.interp(t + 0.35 + d[C.DT_CTRL] + tt[0], tt, vt))
+    assert not np.array_equal(refs[C.REF_PRE0], refs[C.REF_NOW])
 
 
 @pytest.mark.parametrize('name', ['sedan', 'diesel_van', 'ev', 'textbook_ctp', 'fusion'])

@@ -269,3 +269,18 @@ def test_report_and_violations_agree_on_a_dense_trace():
     rep = trace_report(tt, vt, t, v)
     assert rep.violations == (viol,)
     assert rep.max_error_m_per_s == pytest.approx(3.0)
+
+
+@pytest.mark.parametrize('shift_s', [0.0, 0.5])
+def test_a_driven_cycle_s_report_is_trace_report_s(shift_s):
+    """A driven cycle's report (its target at the control instants handed in when the cycle
+    starts at 0, violations or none) is trace_report of its trace, to the bit."""
+    import vehicle_longdyn as vl
+    from vehicle_longdyn.io.cycles import load_speed_cycle
+    tt, vt = load_speed_cycle('nedc')
+    jump = np.array([0.0, 10.0, 11.0, 40.0]), np.array([0.0, 0.0, 30.0, 30.0])   # 30 m/s^2
+    for name, (t_c, v_c) in (('sedan', (tt, vt)), ('ev', jump)):
+        run = vl.drive_cycle(name, (t_c + shift_s, v_c))
+        want = trace_report(t_c, v_c, run.drive.time_s, run.drive.speed_m_per_s)
+        assert run.trace == want, name
+    assert want.violation_count > 0            # (no car follows the jump)

@@ -87,3 +87,37 @@ def test_read_only_columns_take_the_numpy_checks(monkeypatch):
     assert not records._columns_valid(arrays)
     cycle = PedalCycle(**cols)
     assert all(getattr(cycle, name) is col for name, col in cols.items())
+
+
+def test_a_checked_pedal_cycle_is_the_constructor_s():
+    """``checked_pedal_cycle`` (columns the producer checked: the driver's) is the object
+    ``PedalCycle(...)`` makes of the same columns, their arrays its fields."""
+    cols = _good(np.random.default_rng(8))
+    cols['gear'] = cols['gear'].astype(np.int64)
+    made, checked = PedalCycle(**cols), records.checked_pedal_cycle(**cols)
+    assert type(checked) is PedalCycle and vars(checked).keys() == vars(made).keys()
+    for name, col in cols.items():
+        assert getattr(checked, name) is col and getattr(made, name) is col
+
+
+def test_the_driver_s_pedal_checks_are_the_pedal_cycle_s():
+    """The driver's columns skip the second pass only when they pass the cycle's checks: its
+    control instants (``ref_rows``' ``times_ok``: from >= 0, finite, increasing strictly; an
+    interval of 0 is refused) and the loop's own checks of the pedals it writes."""
+    import vehicle_longdyn as vl
+    from vehicle_longdyn.driver import compiled as C
+    from vehicle_longdyn.driver.controller import Driver
+    from vehicle_longdyn.io.cycles import load_speed_cycle
+    drv = Driver(vl.load_config('sedan'))
+    tt, vt = load_speed_cycle('nedc')
+    d = drv._d.copy()
+    _, times, _, ok = C.ref_rows(d, tt, vt, 50)
+    assert ok and times[0] == 0.0
+    d[C.DT_CTRL] = 0.0
+    assert not C.ref_rows(d, tt, vt, 50)[3]
+    d[C.DT_CTRL] = np.inf
+    assert not C.ref_rows(d, tt, vt, 50)[3]
+    run = vl.drive_cycle('sedan', 'nedc')
+    again = PedalCycle(**run.pedals.as_dict())
+    for name in records.INPUT_COLUMNS:
+        assert getattr(again, name) is getattr(run.pedals, name)

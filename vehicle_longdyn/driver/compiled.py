@@ -188,8 +188,8 @@ def control(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row, cs
             engaged, refs, k):
     """The control law of one period (the controller's module docstring): throttle, brake
     and gear for measured speed ``v`` and engaged gear ``engaged``, the target samples
-    ``refs[k]`` (row ``k`` of :func:`ref_rows`' block: indexed in place, not sliced, which
-    in the driver loop took a reference count per period); ``cs`` is updated for the next
+    ``refs[:, k]`` (column ``k`` of :func:`ref_rows`' block: indexed in place, not sliced,
+    which in the driver loop took a reference count per period); ``cs`` is updated for the next
     period. A compiled call of :func:`_control_inline`, which :func:`drive_loop` inlines."""
     return _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid, row,
                            cs, v, engaged, refs, k)
@@ -205,8 +205,8 @@ def _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid,
     r = d[R]
     manual = d[MANUAL] > 0.5
     n_gears = int(d[N_GEARS])
-    e = refs[k, REF_NOW] - v
-    target_ahead = max(refs[k, REF_LAUNCH], refs[k, REF_PRE1])
+    e = refs[REF_NOW, k] - v
+    target_ahead = max(refs[REF_LAUNCH, k], refs[REF_PRE1, k])
     if v < d[STANDSTILL] and target_ahead < d[MOVING]:
         # standstill: neutral, brake held, integrator reset
         cs[CS_INTEGRAL] = 0.0
@@ -218,7 +218,7 @@ def _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid,
         return 0.0, d[HOLD_BRAKE], 0
     braking = cs[CS_BRAKING] > 0.5
     gear_cmd = int(cs[CS_GEAR])
-    a_ff = (refs[k, REF_PRE1] - refs[k, REF_PRE0]) / dtc
+    a_ff = (refs[REF_PRE1, k] - refs[REF_PRE0, k]) / dtc
     a_cmd = a_ff + d[KP] * e + d[KI] * cs[CS_INTEGRAL]
     g_model = engaged if engaged > 0 else gear_cmd
     if not manual:
@@ -234,11 +234,11 @@ def _control_inline(d, ratios, eta, w_grid, torque, wot, v_grid, road, thr_grid,
         and cs[CS_SINCE_SHIFT] > 0.0
     if manual and not shifting:
         n_look = int(d[N_LOOK])
-        v_max = refs[k, REF_LOOK]
+        v_max = refs[REF_LOOK, k]
         a_max = -np.inf
         for i in range(1, n_look):
-            a_max = max(a_max, refs[k, REF_LOOK + i] - refs[k, REF_LOOK + i - 1])
-            v_max = max(v_max, refs[k, REF_LOOK + i])
+            a_max = max(a_max, refs[REF_LOOK + i, k] - refs[REF_LOOK + i - 1, k])
+            v_max = max(v_max, refs[REF_LOOK + i, k])
         a_look = a_max / 0.5 if n_look > 1 else 0.0
         force_ahead = m_eq(d, ratios, gear_cmd + 1 if gear_cmd < n_gears else gear_cmd) \
             * a_look + interp_at(v_max, v_grid, road)
@@ -295,18 +295,32 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
     control-instant samples into speed/w_eng/g_eng, output rows every ``out_every`` steps
     into the channel-major ``out`` (``(N_OUT, rows)``, :func:`~vehicle_longdyn.physics.kernel.
     record`); ``coarse`` > 1 lets the physics take error-controlled steps of up to ``coarse``
-    steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). Returns the number
-    of output rows. ``ref_rows`` holds the target samples of each period (:func:`ref_rows`);
-    ``row`` is scratch of the throttle grid's size, ``work`` of the state's.
+    steps of ``dt`` (:mod:`~vehicle_longdyn.physics.stepper`). ``ref_rows`` holds the target
+    samples of each period (:func:`ref_rows`, one column per period); ``row`` is scratch of
+    the throttle grid's size, ``work`` of the state's.
+
+    Returns ``(rows, pedals_ok)``: the number of output rows, and whether every throttle and
+    brake written is within 0..1 and every gear >= 0 (the pedal cycle's checks of these
+    columns, made as they are written).
 
     Compiled without reference counting (the scratch arrays come from the caller: a
     reference-counted loop counted every array the inlined control law touched; the control
     law inlined into it then took 1.4 ms more on Fusion UDDS, session 8) and with the control
-    law inlined (:func:`_control_inline`: a call passed 13 arrays, 91 machine words, per
+    law inlined (:func:`_control_inline`: a call passed its 13 arrays, 91 machine words, per
     period; inlined, Fusion UDDS drive_loop 8.56 -> 8.14 ms thread CPU, median of 4
-    alternating processes x 21 calls, load 5)."""
+    alternating processes x 21 calls, load 5). Measured and not done (session 10): the
+    target samples and the trace report's samples taken here, each instant's as the loop
+    reaches it (one interval walk per sample, the report's state in small arrays), instead
+    of the passes before and after the loop, bit-identical: Fusion UDDS around the loop
+    1.61 -> 0.79 ms but the loop 10.81 -> 12.64 ms, the call 12.38 -> 13.43 ms (inlined;
+    medians of 5 alternating processes x 15 calls, load 5.2); as compiled calls the loop
+    10.54 -> 13.14 ms (4 pairs, load 5.5). The result's time and gear columns formed here,
+    each period's rows as they are written (in cache), instead of :func:`grid_columns`' pass
+    after the loop: the result 0.242 -> 0.037 ms but the rows 1.96 -> 2.30 ms (a division
+    per row, not vectorised; 5 pairs at load 5.4)."""
     K.record(p, s, dt, out, 0)
     n_rows = 1
+    pedals_ok = True
     for k in range(n_ctrl + 1):
         speed[k] = s[ST.V]
         w_eng[k] = s[ST.WE]
@@ -319,9 +333,11 @@ def drive_loop(p, tab, s, d, ratios, eta, w_grid, torque, wot, v_grid, road, thr
         thr[k] = throttle
         brk[k] = brake
         gears[k] = gear_cmd
+        pedals_ok = pedals_ok and 0.0 <= throttle <= 1.0 and 0.0 <= brake <= 1.0 \
+            and gear_cmd >= 0
         n_rows = stepper.advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd,
                                            grade, dt, per, out_every, coarse, out, n_rows)
-    return n_rows
+    return n_rows, pedals_ok
 
 
 @jit
@@ -356,56 +372,69 @@ def speed_cycle_ok(tt, vt):
 
 def ref_rows(d, tt, vt, n_rows, columns=None):
     """The target samples of every control period, the control instants and the target at
-    each: ``(refs, times, target)``; ``refs`` holds :func:`control`'s ``refs`` of each
-    period, one row per period, ``n_rows`` rows, pedal time 0 = the cycle's first sample,
-    ``target`` its ``REF_NOW`` column (contiguous): ``np.interp`` of the
-    cycle at each time formed as the per-period
-    :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same numbers to
-    the bit), in compiled passes (:func:`fill_ref_rows`). Only the samples the control law
-    reads: without a manual gearbox (``d[MANUAL]`` 0) no upshift look-ahead, the rows end at
-    ``REF_LOOK``. ``columns``, if given, is a ``(3, n_rows)`` float64 block whose rows become
-    ``times``, ``target`` and the pass's scratch (the caller's recycled memory); ``refs`` is a
-    block of :func:`~vehicle_longdyn.physics.blocks.output_block` (438 KB on Fusion UDDS, a
+    each: ``(refs, times, target, times_ok)``; ``refs`` holds :func:`control`'s ``refs`` of
+    each period, one column per period (a row per sample: each written in one sequential
+    pass), ``n_rows`` columns, pedal time 0 = the cycle's first sample, ``target`` its
+    ``REF_NOW`` row's numbers: ``np.interp`` of the cycle at each time formed as the
+    per-period :meth:`~vehicle_longdyn.driver.controller.Driver.control` forms it (the same
+    numbers to the bit), in compiled passes (:func:`fill_ref_rows`); ``times_ok`` whether
+    the instants pass the pedal cycle's checks of its time (from >= 0, finite, increasing
+    strictly). Only the samples the control law reads: without a manual gearbox
+    (``d[MANUAL]`` 0) no upshift look-ahead, the rows end at ``REF_LOOK``. ``columns``, if
+    given, is a ``(2, n_rows)`` float64 block whose rows become ``times`` and ``target``
+    (the caller's recycled memory); ``refs`` is a block of
+    :func:`~vehicle_longdyn.physics.blocks.output_block` (438 KB on Fusion UDDS, a
     temporary the next run gets again)."""
     n_look = int(d[N_LOOK]) if d[MANUAL] > 0.5 else 0
-    out = output_block(n_rows, REF_LOOK + n_look)
-    times, target, scratch = np.empty((3, n_rows)) if columns is None else columns
-    fill_ref_rows(d, tt, vt, np.empty(tt.size - 1), out, times, target, scratch)
-    return out, times, target
+    refs = output_block(REF_LOOK + n_look, n_rows)
+    times, target = np.empty((2, n_rows)) if columns is None else columns
+    times_ok = fill_ref_rows(d, tt, vt, np.empty(tt.size - 1), refs, times, target)
+    return refs, times, target, times_ok
 
 
 @jit
-def fill_ref_rows(d, tt, vt, slopes, out, times, target, scratch):
-    """:func:`ref_rows` into ``out``, the control instants into ``times`` (``k dt``, as
-    ``np.arange(n) * dt`` forms them) and the current target (``out[:, REF_NOW]``) into
-    ``target``, a column at a time: the sample times ``k dt + offset + t0`` of the column
-    (formed as numpy forms ``np.arange(n) * dt + offset + t0``, :func:`_ref_offsets`) into
-    ``target`` (the current target's) or ``scratch``, ``np.interp``'s numbers of them there
-    (:func:`~vehicle_longdyn.driver.interp.interp_walk`, numpy's precomputed ``slopes``), then
-    into the column. Without a preview (``d[PREVIEW]`` 0) the preview's column is the current
-    target's: ``t + 0 + t0`` is ``t + t0`` to the bit (``t = k dt >= +0``), the sample is
-    copied; so is the look-ahead's first column (``t + 0 * 0.5 + t0``). 1.7x the walk of
-    every column per row before the next row (Fusion UDDS, 13,691 rows). ``slopes`` (scratch
-    of the cycle's intervals) gets numpy's interpolation slopes first, ``(vt[1:] - vt[:-1]) /
-    (tt[1:] - tt[:-1])``, as ``np.interp`` computes them for many points."""
+def fill_ref_rows(d, tt, vt, slopes, out, times, target):
+    """:func:`ref_rows` into ``out`` (a row per sample), the control instants into ``times``
+    (``k dt``, as ``np.arange(n) * dt`` forms them) and the current target (``out[REF_NOW]``)
+    into ``target`` too, a row at a time: the sample
+    times ``k dt + offset + t0`` of the row (formed as numpy forms ``np.arange(n) * dt +
+    offset + t0``, :func:`_ref_offsets`), then ``np.interp``'s numbers of them in place
+    (:func:`~vehicle_longdyn.driver.interp.interp_walk`, numpy's precomputed ``slopes``).
+    Without a preview (``d[PREVIEW]`` 0) the preview's row is the current target's: ``t +
+    0 + t0`` is ``t + t0`` to the bit (``t = k dt >= +0``), the sample is copied; so is the
+    look-ahead's first row (``t + 0 * 0.5 + t0``). ``slopes`` (scratch of the cycle's
+    intervals) gets numpy's interpolation slopes first, ``(vt[1:] - vt[:-1]) / (tt[1:] -
+    tt[:-1])``, as ``np.interp`` computes them for many points. Returns whether the instants
+    start at >= 0, are finite and increase strictly (the pedal cycle's time checks).
+
+    Written for speed: a row per sample, each written in one sequential pass (a column per
+    sample had each pass over the cycle write one number per 32 bytes, through a scratch
+    column): Fusion UDDS, 13,691 periods x 4 samples, 0.228 -> 0.167 ms thread CPU in situ
+    (bench_drive_parts, medians of 4 alternating processes x 15 calls, load 8.5)."""
     interp_slopes(tt, vt, slopes)
     t0 = tt[0]
     dtc = d[DT_CTRL]
-    n = out.shape[0]
+    n = out.shape[1]
+    ok = n > 0
     for k in range(n):
         times[k] = float(k) * dtc
-    for c in range(out.shape[1]):          # REF_NOW (0) first: the copies read it
+        ok = ok and math.isfinite(times[k]) and (times[k] > times[k - 1] if k > 0
+                                                 else times[k] >= 0.0)
+    for c in range(out.shape[0]):          # REF_NOW (0) first: the copies read it
+        x = out[c]
         if c == REF_LOOK or (c == REF_PRE0 and d[PREVIEW] == 0.0):
             for k in range(n):
-                out[k, c] = target[k]
+                x[k] = target[k]
             continue
-        x = target if c == REF_NOW else scratch
         a, b = _ref_offsets(d, c)
+        y = target if c == REF_NOW else x
         for k in range(n):
-            x[k] = times[k] + a + b + t0
-        interp_walk(x, tt, vt, slopes, x)
-        for k in range(n):
-            out[k, c] = x[k]
+            y[k] = times[k] + a + b + t0
+        interp_walk(y, tt, vt, slopes, y)
+        if c == REF_NOW:
+            for k in range(n):
+                x[k] = target[k]
+    return ok
 
 
 @jit

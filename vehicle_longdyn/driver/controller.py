@@ -44,6 +44,7 @@ Control law (per control step, SI units)
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Optional, Tuple
@@ -61,10 +62,10 @@ from vehicle_longdyn.physics.model import (energy_terms, initial_state, min_sour
                                            on_output_grid, pack, result_from_rows)
 from vehicle_longdyn.physics.params import VehicleConfig
 from vehicle_longdyn.physics.rates import check_physics_rate, coarse_steps, divisor_problem
-from vehicle_longdyn.physics.records import (deprecated_aliases, MAX_ABS_GRADE, PedalCycle,
-                                             SimResult)
+from vehicle_longdyn.physics.records import (checked_pedal_cycle, deprecated_aliases,
+                                             MAX_ABS_GRADE, PedalCycle, SimResult)
 
-N_COLUMNS = 10
+N_COLUMNS = 9
 """Rows of a drive's block of control-rate columns (:meth:`Driver.drive`)."""
 
 __all__ = ['DriverParams', 'ControlState', 'DriveResult', 'Driver', 'drive_cycle', 'limit_reason']
@@ -188,13 +189,33 @@ class DriveResult:
     kernel_steps: Dict[str, int] = field(default_factory=dict)
 
 
+def _slot(index: int, doc: str) -> property:
+    """A read-only attribute of :class:`Driver`: its packed constant ``d[index]`` as a float."""
+    return property(lambda self: float(self._d[index]), doc=doc)
+
+
 class Driver:
     """The control law of the module docstring, for one vehicle config.
 
     The control law and the run loop are compiled (:mod:`~vehicle_longdyn.driver.compiled`):
     :meth:`control` (one period, what the ``cruise`` node calls) and :meth:`drive` (a whole
     cycle, one compiled loop) run the same function; the relations below evaluate its parts.
+    The vehicle's constants (``r``, ``w_max``, ...) are read off the packed constants when
+    asked, and :meth:`control`'s scratch arrays are made on its first call: a
+    ``drive_cycle`` (one :meth:`drive`) needs neither (written for speed: ~20 us of Python
+    per call).
     """
+
+    r = _slot(C.R, 'Wheel radius, m.')
+    eta_rev = _slot(C.ETA_REV, 'Driveline efficiency in reverse flow (coasting).')
+    engine_inertia = _slot(C.J_ENGINE, 'Crank-side inertia of the source, kg m^2.')
+    launch_rad_per_s = _slot(C.W_LAUNCH, 'Source speed held while the launch clutch slips.')
+    w_max = _slot(C.W_MAX, 'Maximum source speed, rad/s.')
+    w_down = _slot(C.W_DOWN, 'Downshift speed, rad/s.')
+    w_up_min = _slot(C.W_UP_MIN, 'Lowest engine speed of a voluntary upshift, rad/s.')
+    w_up_max = _slot(C.W_UP_MAX, 'Upshift speed, rad/s.')
+    brake_max_nm = _slot(C.BRAKE_MAX, 'Maximum brake torque, N m.')
+    m_neutral = _slot(C.M_NEUTRAL, 'Equivalent mass in neutral, kg (3.172).')
 
     def __init__(self, config: VehicleConfig, params: DriverParams = DriverParams()):
         self.config = config
@@ -204,23 +225,20 @@ class Driver:
         self._p, self._tab = pack(config)
         (self._d, self.ratios, self.eta, self.w_grid, self.torque_table, self.wot_table,
          self.v_grid, self.road_table) = C.pack_driver(config, params, self._p, self._tab)
-        d = self._d
-        self.r = float(d[C.R])
         self.mass = config.vehicle.mass_kg
-        self.eta_rev = float(d[C.ETA_REV])
-        self.engine_inertia = float(d[C.J_ENGINE])
-        self.launch_rad_per_s = float(d[C.W_LAUNCH])
-        self.w_min = min_source_speed_rad_per_s(config)
-        self.w_max = float(d[C.W_MAX])
-        self.w_down = float(d[C.W_DOWN])
-        self.w_up_min = float(d[C.W_UP_MIN])
-        self.w_up_max = float(d[C.W_UP_MAX])
-        self.brake_max_nm = float(d[C.BRAKE_MAX])
-        self.m_neutral = float(d[C.M_NEUTRAL])
-        self._row = np.zeros(THROTTLE_GRID.size)
-        self._cs = np.zeros(C.N_CS)
-        self._refs = np.zeros((1, C.REF_LOOK + int(d[C.N_LOOK])))   # one row of ref_rows'
-        self._look = np.arange(0.0, params.upshift_look_ahead_s + 1e-9, 0.5)
+
+    @property
+    def w_min(self) -> float:
+        """Lowest speed of the running source (engine idle; 0 for a motor), rad/s."""
+        return min_source_speed_rad_per_s(self.config)
+
+    @functools.cached_property
+    def _scratch(self):
+        """:meth:`control`'s arrays: the throttle row, the control memory, one column of
+        :func:`~vehicle_longdyn.driver.compiled.ref_rows`' block, the look-ahead's offsets."""
+        return (np.zeros(THROTTLE_GRID.size), np.zeros(C.N_CS),
+                np.zeros((C.REF_LOOK + int(self._d[C.N_LOOK]), 1)),
+                np.arange(0.0, self.params.upshift_look_ahead_s + 1e-9, 0.5))
 
     # -- vehicle relations --------------------------------------------------------------------
     def m_eq(self, gear: int) -> float:
@@ -233,7 +251,7 @@ class Driver:
     def throttle_for(self, torque_nm: float, w: float) -> float:
         """Throttle 0..1 that gives ``torque_nm`` at the crank at speed w (inverted map)."""
         return float(C.throttle_for(self._d, self.w_grid, self.torque_table, THROTTLE_GRID,
-                                    float(torque_nm), float(w), self._row))
+                                    float(torque_nm), float(w), self._scratch[0]))
 
     def engine_speed(self, gear: int, v: float) -> float:
         """Crank speed in gear at vehicle speed v: kinematic, or the launch speed while the
@@ -283,13 +301,13 @@ class Driver:
         """
         p = self.params
         dt = 1.0 / p.control_rate_hz
-        r = self._refs[0]
+        row, cs, column, look = self._scratch
+        r = column[:, 0]
         r[C.REF_NOW] = ref(t)
         r[C.REF_LAUNCH] = ref(t + p.launch_preview_s)
         r[C.REF_PRE0] = ref(t + p.preview_s)
         r[C.REF_PRE1] = ref(t + p.preview_s + dt)
-        r[C.REF_LOOK:] = refs(t + self._look)
-        cs = self._cs
+        r[C.REF_LOOK:] = refs(t + look)
         cs[C.CS_INTEGRAL] = state.integral
         cs[C.CS_BRAKING] = 1.0 if state.braking else 0.0
         cs[C.CS_GEAR] = state.gear_cmd
@@ -298,8 +316,8 @@ class Driver:
         C.set_grade_force(self._d, float(grade_force_n))
         throttle, brake, gear = C.control(self._d, self.ratios, self.eta, self.w_grid,
                                           self.torque_table, self.wot_table, self.v_grid,
-                                          self.road_table, THROTTLE_GRID, self._row, cs,
-                                          float(v), int(engaged), self._refs, 0)
+                                          self.road_table, THROTTLE_GRID, row, cs,
+                                          float(v), int(engaged), column, 0)
         state.integral = float(cs[C.CS_INTEGRAL])
         state.braking = bool(cs[C.CS_BRAKING] > 0.5)
         state.gear_cmd = int(cs[C.CS_GEAR])
@@ -352,14 +370,14 @@ class Driver:
         cs = np.array([start.integral, 1.0 if start.braking else 0.0, start.gear_cmd,
                        start.since_shift_s, start.wot_s])
         n = n_ctrl + 1
-        # the run's control-rate columns, one recycled block (physics.blocks: 1.1 MB on UDDS,
-        # no fresh memory per run): the control instants, the target and ref_rows' scratch,
-        # the pedals, the record, the grade; every sample written by the loop (the last
-        # pedals after it): no zeroing pass
+        # the run's control-rate columns, one recycled block (physics.blocks: 1.0 MB on UDDS,
+        # no fresh memory per run): the control instants, the target, the pedals, the record,
+        # the grade; every sample written by the loop (the last pedals after it): no zeroing
+        # pass
         columns = output_block(N_COLUMNS, n)
-        thr, brk, speed, w_eng = columns[3], columns[4], columns[7], columns[8]
-        gears, g_eng = columns[5].view(np.int64), columns[6].view(np.int64)
-        grades = columns[9]
+        thr, brk, speed, w_eng = columns[2], columns[3], columns[6], columns[7]
+        gears, g_eng = columns[4].view(np.int64), columns[5].view(np.int64)
+        grades = columns[8]
         grades.fill(grade)                  # np.full(n, grade)
         # channel-major (kernel.record), every row handed out is written (out[:, :rows]): no
         # zeroing pass over ~23 MB for UDDS; memory of a block no result uses any more
@@ -367,16 +385,21 @@ class Driver:
         ctl = stepper.control_memory(coarse)
         # (the last row: the target at the end; the control instants np.arange(n) * dt_ctrl;
         # the target np.interp(times + tt[0], tt, vt), to the bit)
-        refs, times, target = C.ref_rows(self._d, tt, vt, n, columns[:3])
-        rows = C.drive_loop(self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
-                            self.torque_table, self.wot_table, self.v_grid, self.road_table,
-                            THROTTLE_GRID, cs, refs, n_ctrl, per, 1.0 / rate, coarse, grade,
-                            every if every else n_ctrl * per + 1, out, thr, brk, gears, speed,
-                            w_eng, g_eng, ctl, np.zeros(THROTTLE_GRID.size), np.empty_like(s))
+        refs, times, target, times_ok = C.ref_rows(self._d, tt, vt, n, columns[:2])
+        rows, pedals_ok = C.drive_loop(
+            self._p, self._tab, s, self._d, self.ratios, self.eta, self.w_grid,
+            self.torque_table, self.wot_table, self.v_grid, self.road_table, THROTTLE_GRID, cs,
+            refs, n_ctrl, per, 1.0 / rate, coarse, grade, every if every else n_ctrl * per + 1,
+            out, thr, brk, gears, speed, w_eng, g_eng, ctl, np.zeros(THROTTLE_GRID.size),
+            np.empty_like(s))
         thr[-1], brk[-1], gears[-1] = thr[-2], brk[-2], gears[-2]
         del refs                            # its block free for the next run
-        pedals = PedalCycle(time_s=times, throttle=thr, brake=brk, gear=gears,
-                            road_grade=grades)
+        # the columns passed the pedal cycle's checks as the loop and ref_rows wrote them (the
+        # grade was checked above): no second pass over them; otherwise its own checks raise
+        pedal_columns = dict(time_s=times, throttle=thr, brake=brk, gear=gears,
+                             road_grade=grades)
+        pedals = checked_pedal_cycle(**pedal_columns) if times_ok and pedals_ok \
+            else PedalCycle(**pedal_columns)
         # the target at the control instants is the trace report's at its samples when the
         # cycle starts at +0 s (np.interp(times + 0, tt, vt) is np.interp(times, tt - 0, vt))
         start_zero = tt[0] == 0.0 and math.copysign(1.0, tt[0]) > 0.0

@@ -345,7 +345,21 @@ def driven_trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per
     """:func:`trace_report` at the WLTP tolerances, of a trace whose target at its sample
     times may be known: ``target_at_times``, if given, is ``np.interp(time_s, target_time_s,
     target_speed_m_per_s)`` to the bit (the driver's target samples at its control instants)
-    and is not interpolated again; the same report, the same checks."""
+    and is not interpolated again; the same report, the same checks. Arrays as the driver
+    makes them (C-contiguous float64, 1-D, of lengths that fit) go to the checks and the
+    report pass as they are (written for speed: the conversions and checks of each argument
+    are ~20 us of Python after a drive loop)."""
+    arrays = (target_time_s, target_speed_m_per_s, time_s, speed_m_per_s)
+    if target_at_times is not None:
+        arrays += (target_at_times,)
+    if _plain(arrays) and target_time_s.size == target_speed_m_per_s.size > 0 \
+            and time_s.size == speed_m_per_s.size > 0 \
+            and (target_at_times is None or target_at_times.size == time_s.size):
+        if not _valid(target_time_s, target_speed_m_per_s):
+            _check(target_time_s, target_speed_m_per_s, 'target')      # raises
+        return _from_pass(time_s, *_report_pass(
+            target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
+            WLTP_SPEED_TOL_M_PER_S, WLTP_TIME_TOL_S, target_at_times, check=True))
     target = None
     if target_at_times is not None:
         target = np.ascontiguousarray(target_at_times, dtype=np.float64)
@@ -356,6 +370,15 @@ def driven_trace_report(target_time_s, target_speed_m_per_s, time_s, speed_m_per
                    WLTP_SPEED_TOL_M_PER_S, WLTP_TIME_TOL_S, target)
 
 
+def _plain(arrays) -> bool:
+    """Whether each is a C-contiguous 1-D float64 ndarray (what :func:`_arrays` returns)."""
+    for a in arrays:
+        if type(a) is not np.ndarray or a.dtype != np.float64 or a.ndim != 1 \
+                or not a.flags.c_contiguous:
+            return False
+    return True
+
+
 def _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_tol_m_per_s,
             time_tol_s, target=None) -> TraceReport:
     # with valid tolerances the actual trace's checks are the report pass's own first pass
@@ -363,8 +386,12 @@ def _report(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s, speed_to
     defer = _tolerances_valid(speed_tol_m_per_s, time_tol_s)
     tt, vt, t, v = _checked(target_time_s, target_speed_m_per_s, time_s, speed_m_per_s,
                             speed_tol_m_per_s, time_tol_s, defer_actual=defer)
-    target, err, k, _, violations, square = _report_pass(tt, vt, t, v, speed_tol_m_per_s,
-                                                         time_tol_s, target, check=defer)
+    return _from_pass(t, *_report_pass(tt, vt, t, v, speed_tol_m_per_s, time_tol_s, target,
+                                       check=defer))
+
+
+def _from_pass(t, target, err, k, n_bad, violations, square) -> TraceReport:
+    """The report of :func:`_report_pass`' numbers (``t`` the actual trace's times)."""
     # np.sqrt(np.mean(err * err)) to the bit: numpy's sum of the squares over their count
     return TraceReport(
         rms_error_m_per_s=math.sqrt(float(np.add.reduce(square)) / square.size),

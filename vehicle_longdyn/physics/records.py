@@ -203,6 +203,20 @@ class PedalCycle:
         return {name: getattr(self, name) for name in INPUT_COLUMNS}
 
 
+def checked_pedal_cycle(time_s, throttle, brake, gear, road_grade) -> PedalCycle:
+    """The :class:`PedalCycle` of columns its checks were made on by their producer (the
+    driver loop checks the pedals it writes, its instants and grade are checked where they
+    are formed): C-contiguous 1-D float64 arrays (``gear`` int64) of one length >= 1 that
+    pass every check of :meth:`PedalCycle.__post_init__`, which is not run again. The same
+    object as ``PedalCycle(...)`` of them (its fields these arrays themselves). Written for
+    speed: a driven UDDS cycle's constructor took ~0.1 ms of Python after the drive loop, on
+    every ``drive_cycle``."""
+    cycle = object.__new__(PedalCycle)
+    for name, value in zip(INPUT_COLUMNS, (time_s, throttle, brake, gear, road_grade)):
+        object.__setattr__(cycle, name, value)
+    return cycle
+
+
 @deprecated_aliases
 @dataclass(frozen=True)
 class SimResult:
