@@ -53,6 +53,29 @@ def test_the_workers_are_kept_between_batches_and_the_caller_is_one_of_the_threa
     assert bt.idle_workers() == idle and bt._MADE[0] == made
 
 
+def test_a_batch_s_results_are_not_kept_by_its_workers():
+    """Once the caller drops a batch's results nothing else refers to them (an idle worker
+    that kept its last task kept the batch's results, and their output blocks from being
+    recycled: 240-280 page faults per run in the next batch)."""
+    import weakref
+
+    class Item:
+        pass
+
+    made = []
+
+    def job(i):
+        item = Item()
+        made.append(weakref.ref(item))
+        time.sleep(0.002)
+        return item
+
+    out = bt.run_jobs(job, 8, 3)
+    assert len(made) == 8 and all(r() is not None for r in made)
+    del out
+    assert [r() for r in made] == [None] * 8
+
+
 def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
     monkeypatch.setattr(bt, 'IDLE_S', 0.05)
     n = bt.idle_workers() + 2          # every idle worker and a new one: all wait IDLE_S next

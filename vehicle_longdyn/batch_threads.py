@@ -98,9 +98,13 @@ def _worker(tasks) -> None:
         try:
             task()
         finally:
+            # the batch's closure (its results) not kept while idle: a worker that held its
+            # last batch kept that batch's output blocks from being recycled
+            task = None
             with _LOCK:                 # idle again before the batch learns it is done
                 _IDLE.append(tasks)
             done.release()
+            done = None
 
 
 def idle_workers() -> int:
