@@ -8,11 +8,14 @@ alternator, ``aux_power_w / alternator_efficiency`` of shaft power
 
 from vehicle_longdyn.physics.layout import PARAMS, STATE
 
-AUX_W, ALTERNATOR_EFFICIENCY = PARAMS.allocate('electrical', 'aux_power_w',
-                                               'alternator_efficiency')
+AUX_W, ALTERNATOR_EFFICIENCY, AUX_SHAFT_W = PARAMS.allocate(
+    'electrical', 'aux_power_w', 'alternator_efficiency', 'aux_shaft_power_w')
 E_AUX = STATE.allocate('energy', 'aux')
 
 
 def pack(config, p, tab):
     p[AUX_W] = config.electrical.aux_power_w
     p[ALTERNATOR_EFFICIENCY] = config.electrical.alternator_efficiency
+    # the shaft power the engine gives the load, divided once per config, not in every step
+    # (issue 13: the fuel booking's one division of two parameters; the same number)
+    p[AUX_SHAFT_W] = p[AUX_W] / p[ALTERNATOR_EFFICIENCY]

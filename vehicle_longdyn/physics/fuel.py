@@ -248,7 +248,7 @@ def book(p, tab, s, throttle, w_mean, work_j, dt):
         rate = 0.0
         aux_w = 0.0
     else:
-        aux_w = p[EL.AUX_W] / p[EL.ALTERNATOR_EFFICIENCY]
+        aux_w = p[EL.AUX_SHAFT_W]
         torque = work_j / (w_mean * dt) + aux_w / w_mean
         rate, i, j = fuel_rate_from(p[MODEL], tab, int(p[TABLE_OFF]), p[WILLANS_E],
                                     p[WILLANS_TF], p[WILLANS_P0], p[LHV], p[CUTOFF_W],

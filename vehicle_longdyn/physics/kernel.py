@@ -137,6 +137,18 @@ def _hold(p, tw, cap_brake_nm, fz_f, fz_r, cth, sth):
     return False, 0.0
 
 
+@jit_inline
+def road_terms(p, grade):
+    """What a step takes of the grade: ``(cos theta, sin theta, static front load, static
+    rear load)`` (3.35, :func:`~vehicle_longdyn.physics.vehicle.static_loads`), a function
+    of the grade alone. :func:`run` takes it once per input sample, not once per step: a
+    held grade then costs no square root and two divisions per step, which headed its
+    longest path (issue 13; the same numbers)."""
+    cth, sth = RL.grade_cos_sin(grade)            # (3.35)
+    fz_f, fz_r = VH.static_loads(p, cth, sth)
+    return cth, sth, fz_f, fz_r
+
+
 @jit
 def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     """Advance the state ``s`` by one physics step ``dt`` (s) under the given inputs.
@@ -145,21 +157,29 @@ def step(p, tab, s, throttle, brake, gear_cmd, grade, dt):
     engine or motor did over the step at its mean speed is booked by the fuel model
     (:mod:`~vehicle_longdyn.physics.fuel`) or the battery
     (:mod:`~vehicle_longdyn.physics.battery`), whichever the powertrain has. A compiled call
-    of :func:`_step_inline`, whose code :func:`run` has inlined instead.
+    of :func:`step_on` (:func:`_step_inline`, whose code :func:`run` has inlined instead).
     """
-    _step_inline(p, tab, s, throttle, brake, gear_cmd, grade, dt)
+    step_on(p, tab, s, throttle, brake, gear_cmd, road_terms(p, grade), dt)
+
+
+@jit
+def step_on(p, tab, s, throttle, brake, gear_cmd, road, dt):
+    """:func:`step` on a grade given by its :func:`road_terms` ``road``: for a caller that
+    holds the grade over many steps (the stepper) and takes them once."""
+    _step_inline(p, tab, s, throttle, brake, gear_cmd, road, dt)
 
 
 @jit_inline
-def _step_inline(p, tab, s, throttle, brake, gear_cmd, grade, dt):
-    """:func:`step`'s body, inlined into :func:`run`'s loop (its only other caller): a call of
-    the step passed its three arrays as 21 machine words and 5 scalars, mostly on the stack,
-    and saved and restored six registers and a 1.8 kB frame per step (issue 13: bench_physics
-    1.06x). The other callers (``advance``, the error-controlled stepper, the driver) call
-    :func:`step`, so the step's code is compiled twice, not once per caller."""
+def _step_inline(p, tab, s, throttle, brake, gear_cmd, road, dt):
+    """:func:`step_on`'s body, inlined into :func:`run`'s loop (its only other caller): a call
+    of the step passed its three arrays as 21 machine words and 5 scalars, mostly on the
+    stack, and saved and restored six registers and a 1.8 kB frame per step (issue 13:
+    bench_physics 1.06x). The other callers (``advance``, the error-controlled stepper, the
+    driver) call :func:`step_on`, so the step's code is compiled twice, not once per
+    caller."""
     e_src0 = s[ST.E_SRC]
     we0 = s[ST.WE]
-    _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt)
+    _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt)
     work = s[ST.E_SRC] - e_src0
     w_mean = 0.5 * (we0 + s[ST.WE])
     # each books only for its powertrain (asked here: a call that returns at once is not free)
@@ -171,19 +191,19 @@ def _step_inline(p, tab, s, throttle, brake, gear_cmd, grade, dt):
 
 
 @jit_inline
-def _step_motion(p, tab, s, throttle, brake, gear_cmd, grade, dt):
+def _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt):
     """The motion over one step: gears, loads, brakes, drive, body and wheels, stopping."""
+    cth, sth, fzs_f, fzs_r = road
     throttle = min(max(throttle, 0.0), 1.0)
     brake = min(max(brake, 0.0), 1.0)
     r = p[VH.RADIUS]
-    cth, sth = RL.grade_cos_sin(grade)            # (3.35)
     s[ST.NSTEP] += 1.0
     # the pedals as each actuator sees them, after its dead time
     throttle, brake_src, brake = AC.delayed_pedals(p, s, throttle, brake, dt)
 
     gear_logic(p, tab, s, gear_cmd, throttle, dt)
 
-    fz_f, fz_r = VH.axle_loads(p, cth, sth, s[ST.ACCEL])
+    fz_f, fz_r = VH.axle_loads(p, fzs_f, fzs_r, s[ST.ACCEL])
     s[ST.FZF] = fz_f
     s[ST.FZR] = fz_r
     # the slip tyres' forces at the step's start, first: their libm chains are the step's
@@ -273,9 +293,11 @@ def _set_holding(s, fx, fz_f, fz_r):
 
 @jit
 def advance(p, tab, s, throttle, brake, gear_cmd, grade, dt, n_steps):
-    """Hold the inputs for ``n_steps`` physics steps."""
+    """Hold the inputs for ``n_steps`` physics steps (the grade's :func:`road_terms` taken
+    once)."""
+    road = road_terms(p, grade)
     for _ in range(n_steps):
-        step(p, tab, s, throttle, brake, gear_cmd, grade, dt)
+        step_on(p, tab, s, throttle, brake, gear_cmd, road, dt)
 
 
 N_OUT = 21  # time, speed, wheel_speed, tractive_force, slip, engine_speed, gear, distance,
@@ -340,7 +362,8 @@ def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_eve
     """Simulate ``n_steps`` with zero-order-hold inputs; a sample every ``out_every`` steps
     into the channel-major ``out`` (:func:`record`).
 
-    Sample 0 is the initial state; returns the number of samples written.
+    Sample 0 is the initial state; returns the number of samples written. The grade's
+    :func:`road_terms` are taken when the input sample changes (the step's ``road``).
     """
     j = 0
     n_in = t_in.shape[0]
@@ -348,11 +371,16 @@ def run(p, tab, s, t_in, thr_in, brk_in, gear_in, grade_in, dt, n_steps, out_eve
     k = 1
     t0 = s[ST.NSTEP] * dt
     left = out_every           # steps to the next row (a count down, no division per step)
+    j_road = -1                # the input sample whose grade ``road`` is of
+    road = (1.0, 0.0, 0.0, 0.0)
     for i in range(n_steps):
         t = t0 + i * dt
         while j + 1 < n_in and t_in[j + 1] <= t + 1e-9:
             j += 1
-        _step_inline(p, tab, s, thr_in[j], brk_in[j], gear_in[j], grade_in[j], dt)
+        if j != j_road:
+            road = road_terms(p, grade_in[j])
+            j_road = j
+        _step_inline(p, tab, s, thr_in[j], brk_in[j], gear_in[j], road, dt)
         left -= 1
         if left == 0:
             left = out_every

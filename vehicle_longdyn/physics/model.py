@@ -412,7 +412,7 @@ def fuel_rate_g_per_s(config: VehicleConfig, engine_speed_rad_per_s, torque_nm,
     (``electrical.aux_power_w`` through the alternator) are added as the kernel adds them.
     """
     p, tab = _packed(config)
-    aux_w = p[electrical.AUX_W] / p[electrical.ALTERNATOR_EFFICIENCY]
+    aux_w = p[electrical.AUX_SHAFT_W]
     off = int(p[fuel.TABLE_OFF])
 
     def f(th, w, t):

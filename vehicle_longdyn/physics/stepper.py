@@ -370,7 +370,7 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
     ``work`` is scratch space of the state's size, ``ctl`` the step control memory
     (:func:`control_memory`). Returns the number of rows written.
 
-    Every step, fine or macro, is the one call of ``kernel.step`` below. (Its body inlined
+    Every step, fine or macro, is the one call of ``kernel.step_on`` below. (Its body inlined
     here, as :func:`~vehicle_longdyn.physics.kernel.run` has it, saved 0.2-0.3 ms of 11-12 ms
     on Fusion UDDS but doubled the first call's compile time, 88 -> 169 s CPU: not done.)
     A macro step accepted has found its end state not rough and nothing pending there
@@ -394,6 +394,7 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
     done = 0
     if not fixed and (s[ST.TARGET] != ST.NO_TARGET or s[ST.CLUTCH] != ST.CLUTCH_LOCKED):
         ctl[CTL_EVENT] = start
+    road = K.road_terms(p, grade)       # the held grade's, once (kernel.step_on)
     while left > 0:
         m = 1
         trial = False
@@ -418,7 +419,7 @@ def advance_recording(p, tab, s, work, ctl, throttle, brake, gear_cmd, grade, dt
                 m = 1
             # a macro step's checkpoint; before a fine step, what it switched is read from
             _copy(s, work)
-        K.step(p, tab, s, throttle, brake, gear_cmd, grade, m * dt)
+        K.step_on(p, tab, s, throttle, brake, gear_cmd, road, m * dt)
         if not trial:
             if int(s[ST.NSTEP]) % out_every == 0 and n_rows < out.shape[1]:
                 K.record(p, s, dt, out, n_rows)

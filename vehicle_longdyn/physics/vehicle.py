@@ -57,10 +57,11 @@ def static_loads(p, cth, sth):
 
 
 @jit
-def axle_loads(p, cth, sth, accel):
-    """Axle loads with the longitudinal load transfer m a h / L, N: each within 0 and the
-    weight m g cos(theta) (an axle that lifts leaves the whole weight on the other)."""
-    fz_f, fz_r = static_loads(p, cth, sth)
+def axle_loads(p, fz_f, fz_r, accel):
+    """Axle loads with the longitudinal load transfer m a h / L, N, from the grade's
+    :func:`static_loads` ``fz_f``, ``fz_r`` (the kernel's run takes those once per input
+    sample): each within 0 and the weight m g cos(theta) (an axle that lifts leaves the
+    whole weight on the other)."""
     dfz = 0.0
     if p[WHEELBASE] > 0.0 and p[CG_HEIGHT] > 0.0:
         dfz = p[MASS] * accel * p[CG_HEIGHT] / p[WHEELBASE]
