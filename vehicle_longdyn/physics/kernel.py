@@ -142,8 +142,9 @@ def road_terms(p, grade):
     """What a step takes of the grade: ``(cos theta, sin theta, static front load, static
     rear load)`` (3.35, :func:`~vehicle_longdyn.physics.vehicle.static_loads`), a function
     of the grade alone. :func:`run` takes it once per input sample, not once per step: a
-    held grade then costs no square root and two divisions per step, which headed its
-    longest path (issue 13; the same numbers)."""
+    held grade then costs no square root and two divisions per step (issue 13: the same
+    numbers; bench_physics 0.986 of the session's start, within the VM's noise: those ran
+    beside the step's longest path, the tyres' libm chain)."""
     cth, sth = RL.grade_cos_sin(grade)            # (3.35)
     fz_f, fz_r = VH.static_loads(p, cth, sth)
     return cth, sth, fz_f, fz_r
