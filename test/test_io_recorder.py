@@ -137,3 +137,22 @@ def test_clock_stamper_waits_for_a_topic_stalled_by_a_reliable_repair():
     assert stamps == sorted(stamps)
     assert len(out) == 2 * stall - 1                   # only current_gear of the last tick waits
     assert out[:3] == [(20, ('current_gear', 1)), (20, ('speed', 1)), (40, ('current_gear', 2))]
+
+
+def test_clock_stamper_keeps_the_clock_samples_of_held_messages():
+    """A stream that stops holds the others back for stale_ns; at a fast clock that is more
+    samples than the history keeps. The samples of held messages stay, so every message gets
+    its own tick's sim time (with the history trimmed to the newest 100, 400 of the 500 were
+    dropped as unstamped)."""
+    st = ClockStamper(history=100)                     # stale_ns 5 s
+    tick = 1_000_000                                   # 1 kHz of /clock: 500 ms = 500 samples
+    assert st.on_clock(tick // 2, 0)
+    st.push(tick // 2 + 1, ('cmd', 0), stream='cmd')   # then stops
+    for k in range(1, 501):
+        assert st.on_clock(k * tick, 10 * k)
+        st.push(k * tick + 1, ('speed', k), stream='speed')
+    assert st.ready() == [(0, ('cmd', 0))]             # speed waits for the stale 'cmd'
+    assert st.on_clock(6000 * tick, 60000)             # 'cmd' stale: the held ones go
+    got = st.ready()
+    assert st.unstamped == 0
+    assert got == [(10 * k, ('speed', k)) for k in range(1, 501)]

@@ -19,6 +19,7 @@ coast-down node's):
 from __future__ import annotations
 
 import bisect
+import heapq
 import struct
 from typing import Any, Dict, Hashable, List, Mapping, Optional, Tuple
 
@@ -124,7 +125,11 @@ class ClockStamper:
     sent again (Fast DDS's writers repeat their heartbeat every 3 s): under load such a topic
     fell 2.3 s behind the others, and with the 0.5 s this had before, the others were
     written ahead of it (chunks out of time order). A stream that really stopped holds the
-    others back for that long; they are then stamped as before.
+    others back for that long; they are then stamped as before. The held messages are a heap
+    by publication time, so a release costs what it releases (a scan of every held message
+    per callback cost more than a core with 5 s of a fast sim's topics held), and the clock
+    history is trimmed only below the oldest held message, so a held message keeps its
+    sample at any clock rate.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
@@ -137,6 +142,7 @@ class ClockStamper:
     def __init__(self, history: int = 20000, stale_ns: int = 5_000_000_000):
         self._sources: List[int] = []
         self._values: List[int] = []
+        # a heap by (publication time, arrival order)
         self._pending: List[Tuple[int, int, Any, Optional[Hashable]]] = []
         self._latest: Dict[Hashable, int] = {}
         self._history = history
@@ -156,13 +162,17 @@ class ClockStamper:
         self._sources.append(source_ns)
         self._values.append(sim_ns)
         if len(self._sources) > 2 * self._history:
-            del self._sources[:-self._history]
-            del self._values[:-self._history]
+            cut = len(self._sources) - self._history
+            if self._pending:       # keep the sample of the oldest message still held
+                cut = min(cut, bisect.bisect_right(self._sources, self._pending[0][0]) - 1)
+            if cut > 0:
+                del self._sources[:cut]
+                del self._values[:cut]
         return True
 
     def push(self, source_ns: int, item: Any, stream: Optional[Hashable] = None) -> None:
         self._order += 1
-        self._pending.append((int(source_ns), self._order, item, stream))
+        heapq.heappush(self._pending, (int(source_ns), self._order, item, stream))
         if stream is not None:
             self._latest[stream] = max(self._latest.get(stream, 0), int(source_ns))
 
@@ -171,16 +181,16 @@ class ClockStamper:
         if not self._pending or (not self._sources and not everything):
             return []
         if everything:
-            batch, self._pending = self._pending, []
+            batch, self._pending = sorted(self._pending), []
         else:
             newest = self._sources[-1]
             cutoff = newest
             for last in self._latest.values():
                 if newest - last <= self._stale_ns:     # still delivering: wait for it
                     cutoff = min(cutoff, last + 1)
-            batch = [p for p in self._pending if p[0] < cutoff]
-            self._pending = [p for p in self._pending if p[0] >= cutoff]
-        batch.sort(key=lambda p: (p[0], p[1]))
+            pending, batch = self._pending, []
+            while pending and pending[0][0] < cutoff:
+                batch.append(heapq.heappop(pending))
         out = []
         for source_ns, _, item, stream in batch:
             if not self._sources or source_ns < self._sources[0]:
