@@ -121,3 +121,51 @@ def test_the_driver_s_pedal_checks_are_the_pedal_cycle_s():
     again = PedalCycle(**run.pedals.as_dict())
     for name in records.INPUT_COLUMNS:
         assert getattr(again, name) is getattr(run.pedals, name)
+
+
+@pytest.mark.parametrize('hold, expected', [
+    (1.5, 'brake = 1.5 at sample 0 is out of range: allowed 0..1'),
+    (-0.25, 'brake = -0.25 at sample 0 is out of range: allowed 0..1'),
+    (np.nan, 'brake is not finite at sample 0')])
+def test_a_bad_pedal_the_drive_loop_writes_gets_the_pedal_cycle_s_error(
+        hold, expected, monkeypatch):
+    """The drive loop's own check of the pedals it writes (``drive_loop``'s ``pedals_ok``):
+    a bad brake written by the loop clears it, and ``Driver.drive`` then raises the pedal
+    cycle's one-line error for that column (not a cycle made without its checks). The bad
+    pedal: the brake held at standstill (the packed ``HOLD_BRAKE``, which ``DriverParams``
+    keeps within 0..1) set out of range on the driver, written from the first period (the
+    cycle starts at rest)."""
+    import inspect
+
+    import vehicle_longdyn as vl
+    from vehicle_longdyn.driver import compiled as C
+    from vehicle_longdyn.driver import controller
+    from vehicle_longdyn.io.cycles import load_speed_cycle
+    tt, vt = load_speed_cycle('nedc')
+    loop = C.drive_loop
+    names = inspect.signature(getattr(loop, 'py_func', loop)).parameters
+    seen = []
+
+    def spy(*args):
+        rows, ok = loop(*args)
+        seen.append((ok, dict(zip(names, args))))
+        return rows, ok
+
+    monkeypatch.setattr(controller.C, 'drive_loop', spy)
+    good = controller.Driver(vl.load_config('sedan'))
+    good.drive(tt, vt)
+    assert seen.pop()[0] is True
+    drv = controller.Driver(vl.load_config('sedan'))
+    drv._d[C.HOLD_BRAKE] = hold
+    with pytest.raises(InputError) as exc:
+        drv.drive(tt, vt)
+    (ok, args), = seen
+    assert ok is False
+    assert str(exc.value) == expected and '\n' not in str(exc.value)
+    # the same line PedalCycle's own checks give for the columns the loop wrote
+    cols = {'time_s': np.arange(args['brk'].size) * 0.1, 'throttle': args['thr'],
+            'brake': args['brk'], 'gear': args['gears'],
+            'road_grade': np.zeros(args['brk'].size)}
+    with pytest.raises(InputError) as again:
+        PedalCycle(**cols)
+    assert str(again.value) == expected
