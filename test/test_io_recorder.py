@@ -116,9 +116,10 @@ def test_clock_stamper_keeps_publication_order_across_streams_that_arrive_late()
 def test_clock_stamper_waits_for_a_topic_stalled_by_a_reliable_repair():
     """The soak's trial 38 (2026-12-17): under load, speed stalled 2.3 s of wall time (a
     reliable reader waiting for a lost sample sent again) while current_gear and /clock went
-    on. With the default stale_ns nothing of current_gear is written ahead of speed: every
-    message comes out in publication order, so the bag's chunks stay in time order."""
-    st = ClockStamper()
+    on. With a stale_ns longer than the stall nothing of current_gear is written ahead of
+    speed: every message comes out in publication order (with the default 0.5 s, speed is
+    taken for stopped and its backlog comes out after the others)."""
+    st = ClockStamper(stale_ns=5_000_000_000)
     tick = 10_000_000                                  # the sim's ticks, 10 ms of wall apart
     stall = 230                                        # speed's backlog: 2.3 s of ticks
     out = []
@@ -144,7 +145,7 @@ def test_clock_stamper_keeps_the_clock_samples_of_held_messages():
     samples than the history keeps. The samples of held messages stay, so every message gets
     its own tick's sim time (with the history trimmed to the newest 100, 400 of the 500 were
     dropped as unstamped)."""
-    st = ClockStamper(history=100)                     # stale_ns 5 s
+    st = ClockStamper(history=100, stale_ns=5_000_000_000)
     tick = 1_000_000                                   # 1 kHz of /clock: 500 ms = 500 samples
     assert st.on_clock(tick // 2, 0)
     st.push(tick // 2 + 1, ('cmd', 0), stream='cmd')   # then stops

@@ -120,16 +120,17 @@ class ClockStamper:
     a subscriber that falls behind takes each topic's queue in its own order, so a message of
     one topic may arrive after a later one of another. A message is released only once every
     stream still delivering (its newest message published within ``stale_ns`` of the newest
-    clock sample) has delivered one published at or after it. ``stale_ns`` (5 s) is longer
-    than a reliable DDS reader can stall one topic while it waits for a lost sample to be
-    sent again (Fast DDS's writers repeat their heartbeat every 3 s): under load such a topic
-    fell 2.3 s behind the others, and with the 0.5 s this had before, the others were
-    written ahead of it (chunks out of time order). A stream that really stopped holds the
-    others back for that long; they are then stamped as before. The held messages are a heap
-    by publication time, so a release costs what it releases (a scan of every held message
-    per callback cost more than a core with 5 s of a fast sim's topics held), and the clock
-    history is trimmed only below the oldest held message, so a held message keeps its
-    sample at any clock rate.
+    clock sample) has delivered one published at or after it. ``stale_ns`` (0.5 s) bounds how
+    long a quiet stream (a topic published once, or a subscriber whose topic stalled) holds
+    the others back: what a SIGKILL can lose of the held messages, on top of the bag's open
+    chunk. A topic that stalls for longer (under load one fell 2.3 s behind the others, in
+    ``make soak``) is written after the others, each message at its own sim time, and the
+    bag's chunks are then out of time order (valid MCAP; readers merge by log time). A 5 s
+    wait avoided that, but made a quiet topic hold every message for 5 s, so it is not the
+    default. The held messages are a heap by publication time, so a release costs what it
+    releases (the scan of every held message per callback it replaced cost 14 s of CPU per
+    10 s with 5 s of a fast sim's topics held), and the clock history is trimmed only below
+    the oldest held message, so a held message keeps its sample at any clock rate.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
@@ -139,7 +140,7 @@ class ClockStamper:
     rather than stamped with the time of the message before it (a doubled stamp).
     """
 
-    def __init__(self, history: int = 20000, stale_ns: int = 5_000_000_000):
+    def __init__(self, history: int = 20000, stale_ns: int = 500_000_000):
         self._sources: List[int] = []
         self._values: List[int] = []
         # a heap by (publication time, arrival order)
