@@ -157,3 +157,23 @@ def test_clock_stamper_keeps_the_clock_samples_of_held_messages():
     got = st.ready()
     assert st.unstamped == 0
     assert got == [(10 * k, ('speed', k)) for k in range(1, 501)]
+
+
+def test_clock_stamper_keeps_the_clock_samples_of_a_stalled_topic():
+    """A topic that stalls for longer than stale_ns is taken for stopped, and its backlog
+    arrives later than the history's length: each late message still gets its own tick's
+    sim time (with the history trimmed to the newest 100, 800 of them were unstamped)."""
+    st = ClockStamper(history=100)                     # stale_ns 0.5 s
+    tick = 1_000_000                                   # 1 kHz of /clock
+    out = []
+    for k in range(1, 1001):
+        assert st.on_clock(k * tick, 10 * k)
+        if k <= 100:
+            st.push(k * tick + 1, ('speed', k), stream='speed')
+        out += st.ready()
+    for k in range(101, 1001):                         # the backlog, 0.9 s late
+        st.push(k * tick + 1, ('speed', k), stream='speed')
+        out += st.ready()
+    out += st.ready(everything=True)
+    assert st.unstamped == 0
+    assert out == [(10 * k, ('speed', k)) for k in range(1, 1001)]

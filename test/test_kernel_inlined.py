@@ -1,7 +1,8 @@
 """The kernel's inlined copies equal its compiled calls to the bit (issue 13).
 
 ``kernel.run`` inlines the step's body (``kernel._step_inline``) where every other caller
-calls ``kernel.step``; the slip step's first solve is inlined (``_solve_driven_inline``) where
+calls ``kernel.step`` or ``kernel.step_on`` (the grade's road terms taken once); the slip
+step's first solve is inlined (``_solve_driven_inline``) where
 its other solves call ``_solve_driven``; the tyres' forces at a step's start are evaluated
 ahead of the drive (``slip_step.tyre_start``). The oracle of each: the same run stepped one
 ``kernel.step`` call at a time from Python, recording a row every ``every`` steps with
@@ -91,7 +92,7 @@ def test_run_with_the_inlined_step_equals_step_calls_to_the_bit(name, flat):
     ('sedan', {'engine.torque_dead_time': 0.02, 'brakes.dead_time': 0.01}, 100),
 ])
 def test_the_stepper_s_fixed_steps_are_the_kernel_s_run_to_the_bit(name, flat, coarse):
-    """The stepper steps through ``kernel.step`` (``kernel.run`` has the step's body inlined);
+    """The stepper steps through ``kernel.step_on`` (``kernel.run`` has the step's body inlined);
     at fixed steps (``coarse <= 1``, or actuator dynamics on) its rows and state are
     ``kernel.run``'s."""
     from vehicle_longdyn.physics import stepper

@@ -105,6 +105,12 @@ class TopicRecorder:
         return f'{self.bag.path}: {total} messages on {len(self.counts)} topics{span}'
 
 
+HISTORY_PIN_NS = 10_000_000_000
+"""ClockStamper keeps the clock samples back to the newest message of every stream that
+delivered within this long, so a topic that stalls (and is taken for stopped after
+``stale_ns``) still gets each late message's own sim time."""
+
+
 class ClockStamper:
     """Sim time for messages stamped with their publication (wall) time.
 
@@ -164,8 +170,14 @@ class ClockStamper:
         self._values.append(sim_ns)
         if len(self._sources) > 2 * self._history:
             cut = len(self._sources) - self._history
-            if self._pending:       # keep the sample of the oldest message still held
-                cut = min(cut, bisect.bisect_right(self._sources, self._pending[0][0]) - 1)
+            # keep the samples of the messages still held and of those a stream that
+            # delivered within HISTORY_PIN_NS may yet deliver (after its newest: a stall)
+            keep = [last for last in self._latest.values()
+                    if source_ns - last <= HISTORY_PIN_NS]
+            if self._pending:
+                keep.append(self._pending[0][0])
+            if keep:
+                cut = min(cut, bisect.bisect_right(self._sources, min(keep)) - 1)
             if cut > 0:
                 del self._sources[:cut]
                 del self._values[:cut]
