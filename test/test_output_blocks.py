@@ -271,3 +271,48 @@ def test_a_drive_s_columns_are_recycled_memory_of_their_own():
         assert (v.dtype, v.shape, v.flags.writeable, v.flags.c_contiguous) == flags[k], k
         np.testing.assert_array_equal(v, want[k], err_msg=k)
         assert v.dtype.kind == 'i' or np.all(np.isfinite(v)), k
+
+
+class _Interrupt(BaseException):
+    """Raised where a signal handler's KeyboardInterrupt could land."""
+
+
+def test_the_running_total_stays_exact_under_an_interrupt_after_any_call(monkeypatch):
+    """A KeyboardInterrupt lands after a call returns: here after the n-th call the pool's list
+    makes (append, pop), for every n of a run of hand-outs that trims often. The running
+    total must equal the kept blocks' bytes after each (before, an interrupt just after
+    ``_KEPT.pop(0)`` or ``_KEPT.append`` skipped its update: the total drifted for good and,
+    once over MAX_KEPT_BYTES, the pool emptied itself on every call). The oracle: the sum of
+    the kept entries' sizes."""
+    calls = [0, -1]
+
+    class Kept(list):
+        def _maybe(self):
+            calls[0] += 1
+            if calls[0] == calls[1]:
+                raise _Interrupt
+
+        def append(self, item):
+            super().append(item)
+            self._maybe()
+
+        def pop(self, *i):
+            item = super().pop(*i)
+            self._maybe()
+            return item
+
+    monkeypatch.setattr(blocks, '_KEPT', Kept())
+    monkeypatch.setattr(blocks, 'MAX_KEPT_BYTES', 4 * blocks.MIN_BYTES)
+    sizes = [9000, 20000, 40000, 9000, 40000, 20000, 9000, 9000]
+    held = []
+    for n in range(1, 60):
+        calls[:] = [0, n]
+        try:
+            for k, rows in enumerate(sizes):
+                held.append(blocks.output_block(1, rows))
+                if len(held) > 3:
+                    held.pop(k % len(held))
+        except _Interrupt:
+            pass
+        assert blocks.kept_bytes() == sum(8 * e[3] for e in blocks._KEPT), n
+    assert calls[0] < 60                    # every call of the last run was interrupted once

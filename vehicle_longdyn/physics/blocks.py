@@ -88,8 +88,8 @@ def output_block(channels: int, rows: int) -> np.ndarray:
             else:
                 owner = np.empty(n + HUGE_PAGE // 8)
                 entry = [owner, (-owner.ctypes.data % HUGE_PAGE) // 8, now, n]
+            _BYTES[0] += 8 * n      # before the append, no call between (see _trim)
             _KEPT.append(entry)
-            _BYTES[0] += 8 * n
             _trim(now)
         owner, start, _, _ = entry
         return owner[start:start + n].reshape(channels, rows)
@@ -137,5 +137,11 @@ def _trim(now: float) -> None:
     # the oldest first: while too much is kept, and every block idle for too long (a head of
     # the list); otherwise one test of the head per call (the sums and the scan over every
     # entry this was: a hand-out with 22 blocks kept 6.9 -> 3.4 us, under the lock and the GIL)
+    # The running total changes next to the list, with no call between them that an interrupt
+    # (a KeyboardInterrupt raised by a signal handler after a call returns) could land after:
+    # before, ``_BYTES[0] -= 8 * _KEPT.pop(0)[3]`` skipped the subtraction when it landed just
+    # after the pop, a drift that never healed and, once over MAX_KEPT_BYTES, emptied the pool
+    # on every call.
     while _KEPT and (_BYTES[0] > MAX_KEPT_BYTES or now - _KEPT[0][2] > MAX_IDLE_S):
-        _BYTES[0] -= 8 * _KEPT.pop(0)[3]
+        _BYTES[0] -= 8 * _KEPT[0][3]
+        del _KEPT[0]
