@@ -47,9 +47,13 @@ def test_the_workers_are_kept_between_batches_and_the_caller_is_one_of_the_threa
     assert threading.get_ident() in first and len(first) == 3
     idle, made = bt.idle_workers(), bt._MADE[0]
     assert idle >= 2
+    kept = {t.ident for t in workers_alive()}
+    assert first - {threading.get_ident()} <= kept
     seen.clear()
     again = set(bt.run_jobs(ident, 12, 3))
-    assert again == first                          # the same two workers, no new thread
+    # two of the kept workers (whichever idle ones take the batch's tasks), no new thread
+    assert threading.get_ident() in again and len(again) == 3
+    assert again - {threading.get_ident()} <= kept
     assert bt.idle_workers() == idle and bt._MADE[0] == made
 
 
@@ -79,7 +83,19 @@ def test_a_batch_s_results_are_not_kept_by_its_workers():
 def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
     monkeypatch.setattr(bt, 'IDLE_S', 0.05)
     n = bt.idle_workers() + 2          # every idle worker and a new one: all wait IDLE_S next
-    bt.run_jobs(lambda i: i, 2 * n, n)
+    seen = set()
+    lock = threading.Lock()
+
+    def job(i):                        # each thread's first job waits for all n: each worker
+        with lock:                     # takes one of the batch's tasks
+            seen.add(threading.get_ident())
+        deadline = time.monotonic() + 10.0
+        while len(seen) < n and time.monotonic() < deadline:
+            time.sleep(0.001)
+        return i
+
+    assert bt.run_jobs(job, 2 * n, n) == list(range(2 * n))
+    assert len(seen) == n
     deadline = time.monotonic() + 10.0
     while (bt.idle_workers() or workers_alive()) and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -116,3 +132,83 @@ def test_a_forked_child_runs_a_batch_on_workers_of_its_own():
             0, 2, 4, 6, 8, 10]
 
     assert forked_child_status(bt._LOCK, child) == 0
+
+
+class Interrupt(BaseException):
+    """Raised where a signal handler's KeyboardInterrupt could land."""
+
+
+def settled(timeout=10.0):
+    """The workers alive once every one is idle or ended (the queued tasks served)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        alive = workers_alive()
+        if bt.idle_workers() == len(alive):
+            return alive
+        time.sleep(0.01)
+    return workers_alive()
+
+
+@pytest.mark.parametrize('at', ['put', 'start'])
+@pytest.mark.parametrize('nth', [0, 1, 2])
+def test_an_interrupt_while_a_batch_starts_stops_it_and_leaks_no_worker(monkeypatch, at, nth):
+    """A KeyboardInterrupt (here ``Interrupt``) or a failed ``Thread.start`` between the calls
+    that start a batch: no job starts after it, it is raised in the caller, and every worker
+    is idle or ends (before: the workers sent a task ran the whole batch on in the background,
+    the ones taken but not sent one waited forever, idle by no count). The oracle: the jobs
+    that ran, the threads alive and their count of idle."""
+    monkeypatch.setattr(bt, 'IDLE_S', 0.2)
+    settled()
+    calls = [0]
+    if at == 'put':
+        queue_cls = type(bt._TASKS)
+
+        class Failing:
+            def __init__(self, inner):
+                self.inner = inner
+
+            def put(self, item):
+                self.inner.put(item)
+                calls[0] += 1
+                if calls[0] == nth + 1:
+                    raise Interrupt       # just after a put returned, as a signal would
+
+            def __getattr__(self, name):
+                return getattr(self.inner, name)
+
+        assert queue_cls is not Failing
+        monkeypatch.setattr(bt, '_TASKS', Failing(bt._TASKS))
+    else:
+        real = threading.Thread
+
+        class Thread(real):
+            def start(self):
+                calls[0] += 1
+                if calls[0] == nth + 1:
+                    raise RuntimeError("can't start new thread")
+                super().start()
+
+        monkeypatch.setattr(bt.threading, 'Thread', Thread)
+    ran = []
+
+    def job(i):
+        ran.append(i)
+        time.sleep(0.02)
+        return i
+
+    with pytest.raises(Interrupt if at == 'put' else RuntimeError):
+        bt.run_jobs(job, 30, 4)
+    n_ran = len(ran)
+    monkeypatch.undo()
+    monkeypatch.setattr(bt, 'IDLE_S', 0.2)
+    time.sleep(0.2)
+    assert len(ran) == n_ran and n_ran < 30        # nothing ran on after the caller raised
+    alive = settled()
+    assert bt.idle_workers() == len(alive)         # none taken by no batch
+    assert bt.run_jobs(lambda i: i * 3, 6, 3) == [0, 3, 6, 9, 12, 15]
+    alive = settled()                              # the tasks that came too late served
+    assert bt.idle_workers() == len(alive) and bt._TASKS.empty()
+    deadline = time.monotonic() + 10.0             # and, idle for IDLE_S, every worker ends
+    while (bt.idle_workers() or workers_alive()) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert bt.idle_workers() == 0 and workers_alive() == []

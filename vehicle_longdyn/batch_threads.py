@@ -13,8 +13,25 @@ at load 7). In batches of 10 ``drive_cycle`` runs of FASTSim's Fusion on UDDS on
 process CPU 130.6 -> 123.3 ms and 135.4 -> 125.2 ms per batch in two runs.
 
 A job that raises ``Exception`` is the caller's to record (the batch functions return it as
-the item's failure); any other exception (a ``KeyboardInterrupt`` in the calling thread)
-stops the batch: no job starts after it, the running ones end, and it is raised.
+the item's failure); any other exception (a ``KeyboardInterrupt`` in the calling thread, at
+any point of the batch, or a thread that fails to start) stops the batch: no job starts after
+it, the caller waits for the jobs running on workers, and it is raised. A second interrupt
+while the caller waits for them returns at once; those jobs end in the background, and still
+none starts.
+
+Why this shape: the batch hands its workers nothing of their own. Its task goes ``n - 1``
+times into one queue that every idle worker waits on, and the batch's own state (the next
+job, a stop flag, how many workers are inside) is all the caller waits on. An interrupt can
+land between any two calls of the caller, so no step may leave a worker taken but never sent
+a task, or a task sent but not counted (before, each worker had its own queue: an interrupt
+or a failed ``Thread.start`` between taking the workers and sending their tasks left them in
+neither the idle list nor a batch, never ending, or ran the whole batch on in the
+background). Here a task that comes too late (the batch stopped or over) only tells its
+worker that it is idle again, a worker ends after :data:`IDLE_S` with the queue empty, and
+the count of idle workers only changes on a worker's own thread (which no signal
+interrupts). ``concurrent.futures.ThreadPoolExecutor`` kept between batches would do the
+same, but its ``shutdown`` on an interrupt waits for every queued job (or, with
+``cancel_futures``, needs a future per job) and its workers never end when idle.
 """
 
 import os
@@ -25,7 +42,8 @@ IDLE_S = 30.0
 """A worker without a batch for this long ends."""
 
 _LOCK = threading.Lock()
-_IDLE = []          # the task queues of the idle workers (each worker's thread waits on its own)
+_TASKS = queue.SimpleQueue()    # [task, guard, state, left] of a batch per task (empty: over)
+_IDLE = [0]         # workers alive and not in a batch (counted by the workers themselves)
 _MADE = [0]         # workers started so far (their names)
 
 
@@ -33,8 +51,9 @@ def run_jobs(job, n_jobs: int, n_threads: int) -> list:
     """``[job(i) for i in range(n_jobs)]`` on ``n_threads`` threads (the calling thread one of
     them), in order of ``i``."""
     results = [None] * n_jobs
-    state = {'next': 0, 'stop': False}
-    guard = threading.Lock()
+    state = {'next': 0, 'stop': False, 'inside': 0}
+    guard = threading.Lock()    # entered in C: no interrupt between its acquire and the with
+    left = queue.SimpleQueue()  # a token when the last worker leaves a stopped batch
     raised = []
 
     def work():
@@ -46,7 +65,7 @@ def run_jobs(job, n_jobs: int, n_threads: int) -> list:
                 state['next'] = i + 1
             results[i] = job(i)
 
-    def task():            # on a worker
+    def task():            # on a worker (run by _worker, which counts it in and out)
         try:
             work()
         except BaseException as exc:   # noqa: BLE001 - raised by the caller below
@@ -54,71 +73,93 @@ def run_jobs(job, n_jobs: int, n_threads: int) -> list:
                 state['stop'] = True
             raised.append(exc)
 
-    done = threading.Semaphore(0)
-    workers = _take(max(0, min(n_threads, n_jobs) - 1))
-    for tasks in workers:
-        tasks.put((task, done))
+    box = [task, guard, state, left]
     try:
+        _send(box, max(0, min(n_threads, n_jobs) - 1))
         work()
-    except BaseException:
-        with guard:
-            state['stop'] = True
-        raise
     finally:
-        for _ in workers:
-            done.acquire()
+        with guard:
+            state['stop'] = True        # a task still queued starts nothing
+            inside = state['inside']
+        if inside:
+            left.get()
+        box.clear()                     # nor kept by a task still queued
     if raised:
         raise raised[0]
     return results
 
 
-def _take(n: int) -> list:
+def _send(box: list, n: int) -> None:
+    # n tasks into the queue, and a new worker for each one no idle worker is there for. A
+    # task of an earlier batch still queued is not counted: it starts nothing and is served at
+    # once (counted as a claim on an idle worker, it started new threads batch after batch,
+    # 1,476 in 20 s of the reviewer's bt_ki.py); two batches at once may share idle workers.
     with _LOCK:
-        taken = [_IDLE.pop() for _ in range(min(n, len(_IDLE)))]
+        new = max(0, n - _IDLE[0])
         first = _MADE[0]
-        _MADE[0] += n - len(taken)
-    for k in range(n - len(taken)):
-        tasks = queue.SimpleQueue()
-        threading.Thread(target=_worker, args=(tasks,), name=f'vehicle_longdyn_{first + k}',
+        _MADE[0] += new
+        for _ in range(n):
+            _TASKS.put(box)
+    for k in range(new):
+        threading.Thread(target=_worker, name=f'vehicle_longdyn_{first + k}',
                          daemon=True).start()
-        taken.append(tasks)
-    return taken
 
 
-def _worker(tasks) -> None:
+def _count_idle(change: int) -> None:
+    with _LOCK:
+        _IDLE[0] += change
+
+
+def _worker() -> None:
+    _count_idle(1)
     while True:
         try:
-            task, done = tasks.get(timeout=IDLE_S)
+            box = _TASKS.get(timeout=IDLE_S)
         except queue.Empty:
             with _LOCK:
-                if tasks in _IDLE:      # idle for IDLE_S: ends
-                    _IDLE.remove(tasks)
+                if _TASKS.empty():      # idle for IDLE_S: ends
+                    _IDLE[0] -= 1
                     return
-            continue                    # taken just now: its task is on the way
-        try:
-            task()
-        finally:
-            # the batch's closure (its results) not kept while idle: a worker that held its
-            # last batch kept that batch's output blocks from being recycled
-            task = None
-            with _LOCK:                 # idle again before the batch learns it is done
-                _IDLE.append(tasks)
-            done.release()
-            done = None
+            continue                    # a task came just now
+        batch = box[:]                  # empty: its batch is over
+        box = None
+        if batch:
+            _serve(batch)
+            batch = None
+
+
+def _serve(batch: list) -> None:
+    task, guard, state, left = batch
+    batch.clear()
+    with guard:
+        inside = not state['stop']      # a task that comes too late starts nothing
+        state['inside'] += inside
+    if inside:
+        _count_idle(-1)
+        task()
+        _count_idle(1)                  # idle again before the batch learns it is done
+    # the batch's closure (its results) not kept while it learns so, nor while idle: a worker
+    # that held its last batch kept that batch's output blocks from being recycled
+    task = None
+    with guard:
+        state['inside'] -= inside
+        if inside and state['stop'] and not state['inside']:
+            left.put(None)              # the caller waits for it (none joins a stopped batch)
 
 
 def idle_workers() -> int:
     """The number of idle workers now."""
     with _LOCK:
-        return len(_IDLE)
+        return _IDLE[0]
 
 
 def _after_fork_in_child() -> None:
     # the child has none of the parent's workers (only the forking thread lives on), and a
     # lock another thread held at the fork would stay held
-    global _LOCK
+    global _LOCK, _TASKS
     _LOCK = threading.Lock()
-    _IDLE.clear()
+    _TASKS = queue.SimpleQueue()
+    _IDLE[0] = 0
 
 
 if hasattr(os, 'register_at_fork'):
