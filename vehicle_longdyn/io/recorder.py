@@ -136,7 +136,8 @@ class ClockStamper:
     default. The held messages are a heap by publication time, so a release costs what it
     releases (the scan of every held message per callback it replaced cost 14 s of CPU per
     10 s with 5 s of a fast sim's topics held), and the clock history is trimmed only below
-    the oldest held message, so a held message keeps its sample at any clock rate.
+    the oldest held message and the newest message of each stream that delivered within
+    :data:`HISTORY_PIN_NS`, so a held or late message keeps its sample at any clock rate.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
