@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import struct
+import sys
 
 from bag_checks import check_bag
 from vehicle_longdyn.interfaces import FLOAT64, INT8
 from vehicle_longdyn.io import bags
-from vehicle_longdyn.io.recorder import ClockStamper, TopicRecorder
+from vehicle_longdyn.io.recorder import ClockStamper, EVERY_TICK_HOLD_NS, TopicRecorder
 
 CDR = b'\x00\x01\x00\x00'
 
@@ -136,7 +137,9 @@ def test_clock_stamper_waits_for_a_topic_stalled_by_a_reliable_repair():
     out += st.ready()
     stamps = [stamp for stamp, _ in out]
     assert stamps == sorted(stamps)
-    assert len(out) == 2 * stall - 1                   # only current_gear of the last tick waits
+    # all of them: current_gear is an every-tick stream (its next message follows the clock
+    # sample after its newest), so speed of the last tick does not wait for it
+    assert len(out) == 2 * stall
     assert out[:3] == [(20, ('current_gear', 1)), (20, ('speed', 1)), (40, ('current_gear', 2))]
 
 
@@ -177,3 +180,194 @@ def test_clock_stamper_keeps_the_clock_samples_of_a_stalled_topic():
     out += st.ready(everything=True)
     assert st.unstamped == 0
     assert out == [(10 * k, ('speed', k)) for k in range(1, 1001)]
+
+
+# ---------------------------------------------------------------- every-tick streams (issue 14)
+# The soak's sim (test/coastdown_signals.py): rate_hz 50 at real_time_factor 8, so a tick every
+# 2.5 ms of wall time and 20 ms of sim time; /clock first, then the tick's four outputs, and
+# the coast-down node's four commands at 20 Hz of sim time (one every 2.5 ticks).
+SIM_TOPICS = ('speed', 'wheel_speed', 'tractive_force', 'current_gear')
+COMMANDS = ('throttle', 'brake', 'gear', 'road_grade')
+WALL_TICK = 2_500_000
+SIM_TICK = 20_000_000
+T0 = 1_765_000_000 * 10**9
+
+
+def soak_tick(k):
+    """Tick k's publications [(publication time, stream)] after its /clock sample, in order."""
+    source = T0 + k * WALL_TICK
+    out = [(source + 1 + i, name) for i, name in enumerate(SIM_TOPICS)]
+    if (2 * k) // 5 != (2 * k - 2) // 5:              # 20 Hz of the 50 Hz ticks
+        out += [(source + 100 + i, name) for i, name in enumerate(COMMANDS)]
+    return source, out
+
+
+def held_for(got_at, published):
+    """The longest a message waited: its release's newest clock sample minus its publication."""
+    return max(got_at[key] - source for key, source in published.items() if key in got_at)
+
+
+def test_a_stall_of_three_every_tick_topics_leaves_the_chunks_in_time_order(tmp_path):
+    """The soak's trial 38 (2026-12-17): speed, wheel_speed and tractive_force reached the node
+    2.3 s of wall time behind current_gear and /clock (a reliable reader waiting for a repair).
+    They have been arriving once per clock sample, so they hold the others back (up to the
+    cap) and every message is written in publication order at its own tick's sim time: the
+    bag's chunks stay in time order. With the default stale_ns taken for stopped after 0.5 s,
+    the others were written ahead of them: "chunks out of time order" (4835 chunks)."""
+    st = ClockStamper()
+    path = str(tmp_path / 'stall')
+    rec = TopicRecorder(bags.BagWriter(path).open(),
+                        {f'/car1/{n}': INT8 if n in ('current_gear', 'gear') else FLOAT64
+                         for n in SIM_TOPICS + COMMANDS}, earliest_ns=0)
+    stalled = SIM_TOPICS[:3]
+    stall = range(801, 801 + 920)                      # 2.3 s of wall time from 2 s on
+    backlog, out = [], []
+
+    def deliver(source, name, k):
+        st.push(source, (name, k), stream=name)
+        out.extend(st.ready())
+
+    for k in range(1, 801 + 920 + 400):
+        source, pubs = soak_tick(k)
+        assert st.on_clock(source, k * SIM_TICK)
+        out.extend(st.ready())
+        if k == stall.stop:                            # the repair: each topic's queue in turn
+            for pub, name, j in sorted(backlog, key=lambda b: stalled.index(b[1])):
+                deliver(pub, name, j)
+        for pub, name in pubs:
+            if k in stall and name in stalled:
+                backlog.append((pub, name, k))
+            else:
+                deliver(pub, name, k)
+    out.extend(st.ready(everything=True))
+    for stamp, (name, k) in out:
+        assert stamp == k * SIM_TICK, (name, k, stamp)
+        rec.record(f'/car1/{name}', stamp, k % 3 if name in ('current_gear', 'gear') else 0.5 * k)
+    rec.close()
+    assert st.unstamped == 0 and len(out) == sum(len(soak_tick(k)[1]) for k in range(1, 2121))
+    counts = check_bag(path, max_gap_s=SIM_TICK / 1e9)     # chunks in time order
+    assert counts['/car1/speed'] == 2120
+
+
+def test_a_topic_published_once_holds_nothing_beyond_stale_ns():
+    """A quiet topic (``ros2 topic pub --once /road_grade``, or a topic published a few times
+    at the clock's rate) is not an every-tick stream: it holds the sim's topics back at most
+    stale_ns (0.5 s) past its last message, not the every-tick cap (the 5 s of a301037 held
+    every message 5 s: 40 s of sim time at RTF 8 not yet in the bag)."""
+    st = ClockStamper()
+    got_at, published = {}, {}
+    for k in range(1, 2001):                           # 5 s of wall time
+        source, pubs = soak_tick(k)
+        assert st.on_clock(source, k * SIM_TICK)
+        pubs = [p for p in pubs if p[1] in SIM_TOPICS]
+        if k == 400:
+            pubs.append((source + 50, 'road_grade'))   # published once
+        if 1000 <= k < 1020:
+            pubs.append((source + 60, 'brake'))        # 20 messages at the clock's rate
+        for pub, name in pubs:
+            published[(name, k)] = pub
+            st.push(pub, (name, k), stream=name)
+            for _, key in st.ready():
+                got_at[key] = source
+    assert held_for(got_at, published) <= 500_000_000 + WALL_TICK
+    assert len(got_at) == len(published) - 4           # only the last tick's outputs wait
+
+
+def test_an_every_tick_topic_that_stops_holds_the_others_at_most_the_cap():
+    """The sim stops publishing speed (unpublished, or its writer gone) while /clock and its
+    other outputs go on: speed has been arriving once per clock sample, so the others wait
+    for it past stale_ns (a stall that long happens under load), but at most
+    EVERY_TICK_HOLD_NS; then they are written, each at its own tick's time."""
+    st = ClockStamper()
+    got_at, published = {}, {}
+    ticks = EVERY_TICK_HOLD_NS // WALL_TICK + 400      # the cap and 1 s more
+    for k in range(1, 200 + ticks):
+        source, pubs = soak_tick(k)
+        assert st.on_clock(source, k * SIM_TICK)
+        for stamp, key in st.ready():
+            assert stamp == key[1] * SIM_TICK
+            got_at[key] = source
+        for pub, name in pubs[:4]:                     # the sim's outputs
+            if name == 'speed' and k > 200:
+                continue                               # stopped after tick 200
+            published[(name, k)] = pub
+            st.push(pub, (name, k), stream=name)
+            for stamp, key in st.ready():
+                assert stamp == key[1] * SIM_TICK
+                got_at[key] = source
+        if k == 200 + 2 * 500_000_000 // WALL_TICK:     # 1 s after it stopped: all still held
+            assert not any(j > 200 for _, j in got_at), 'released after stale_ns'
+    longest = held_for(got_at, published)
+    assert EVERY_TICK_HOLD_NS - WALL_TICK <= longest <= EVERY_TICK_HOLD_NS + WALL_TICK
+    assert len(got_at) == len(published) - 3           # all but the newest tick's
+
+
+def test_an_every_tick_topic_holds_nothing_when_the_clock_stops_too():
+    """The sim dies between its /clock of tick 301 and that tick's outputs: the every-tick
+    topics stop with /clock. A message of tick 300 published after speed's is not held for
+    speed (its next message could only follow a clock sample that never comes): everything
+    published before the newest clock sample is written (before, tick 300's wheel_speed,
+    tractive_force and current_gear waited for speed until the node ended)."""
+    st = ClockStamper()
+    out = []
+    for k in range(1, 301):
+        source, pubs = soak_tick(k)
+        assert st.on_clock(source, k * SIM_TICK)
+        out += st.ready()
+        for pub, name in pubs:
+            st.push(pub, (name, k), stream=name)
+            out += st.ready()
+    assert st.on_clock(T0 + 301 * WALL_TICK, 301 * SIM_TICK)      # then it dies
+    out += st.ready()
+    held = {(name, k) for k in range(1, 301) for _, name in soak_tick(k)[1]}
+    held -= {key for _, key in out}
+    # the sim's outputs are all written; of the node's commands (quiet streams, stale_ns),
+    # those published after tick 300's throttle wait for it within stale_ns of the clock
+    assert held == {('brake', 300), ('gear', 300), ('road_grade', 300)}
+
+
+def count_opcodes(call):
+    """Python opcodes executed by ``call()`` (a deterministic measure of work, not time)."""
+    count = 0
+
+    def tracer(frame, event, arg):
+        nonlocal count
+        frame.f_trace_opcodes = True
+        if event == 'opcode':
+            count += 1
+        return tracer
+    before = sys.gettrace()
+    sys.settrace(tracer)
+    try:
+        call()
+    finally:
+        sys.settrace(before)
+    return count
+
+
+def test_a_release_costs_what_it_releases_while_an_every_tick_topic_holds_the_rest():
+    """A fast sim (800 Hz of /clock, four every-tick topics) whose speed stops: the others are
+    held up to the cap (5 s: 4,000 ticks), 11,700 messages at its end. A callback's work does
+    not grow with the messages held (a scan of every held message per callback cost 14 s of
+    CPU per 10 s; the heap 0.20 s): the opcodes of a second of callbacks late in the hold are
+    those of one early in it."""
+    st = ClockStamper()
+    tick = 1_250_000                                   # 800 Hz of wall time
+
+    def second(start):
+        for k in range(start, start + 800):
+            source = T0 + k * tick
+            st.on_clock(source, k * 10**6)
+            st.ready()
+            for i, name in enumerate(SIM_TOPICS):
+                if name != 'speed' or k <= 100:
+                    st.push(source + 1 + i, (name, k), stream=name)
+                    st.ready()
+
+    second(1)                                          # speed every tick, stops after 100
+    early = count_opcodes(lambda: second(801))         # 2,100 .. 4,500 held
+    second(1601)
+    second(2401)
+    late = count_opcodes(lambda: second(3201))         # 9,300 .. 11,700 held
+    assert len(st._pending) > 11_000
+    assert late < 1.2 * early, (early, late)

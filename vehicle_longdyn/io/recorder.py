@@ -19,9 +19,10 @@ coast-down node's):
 from __future__ import annotations
 
 import bisect
+import collections
 import heapq
 import struct
-from typing import Any, Dict, Hashable, List, Mapping, Optional, Tuple
+from typing import Any, Deque, Dict, Hashable, List, Mapping, Optional, Set, Tuple
 
 from vehicle_longdyn.interfaces import NS_PER_S, QosSpec, RECORD_QOS
 from vehicle_longdyn.io.bags import BagWriter
@@ -105,10 +106,28 @@ class TopicRecorder:
         return f'{self.bag.path}: {total} messages on {len(self.counts)} topics{span}'
 
 
+EVERY_TICK_HOLD_NS = 5_000_000_000
+"""How long past its newest message an every-tick stream (:data:`EVERY_TICK_WINDOW`) may hold
+the other streams back while ``/clock`` goes on without it: longer than a reliable DDS reader
+stalls one topic while it waits for a lost sample sent again (Fast DDS's writers repeat their
+heartbeat every 3 s; under load three sim topics fell 2.3 s behind, ``make soak``), and the
+most a SIGKILL can then lose of the held messages (at real_time_factor 8, 40 s of sim time)."""
+
+EVERY_TICK_WINDOW = 32
+"""A stream is an every-tick stream (the sim's outputs: one message after each ``/clock``
+sample) when its last this many stamped messages fell on :data:`EVERY_TICK_SPAN` clock
+samples: one message per sample within about 10 %, so a lost ``/clock`` sample (two messages on
+one) or a skipped tick is allowed, and a topic published once, a few times, or at a rate
+unrelated to the clock's (the coast-down's 20 Hz commands on a 50 Hz clock span 80) is not."""
+
+EVERY_TICK_SPAN = (30, 35)
+"""The clock samples, first to last, that :data:`EVERY_TICK_WINDOW` messages of an every-tick
+stream span (32 / 1.1 and 32 / 0.9)."""
+
 HISTORY_PIN_NS = 10_000_000_000
 """ClockStamper keeps the clock samples back to the newest message of every stream that
-delivered within this long, so a topic that stalls (and is taken for stopped after
-``stale_ns``) still gets each late message's own sim time."""
+delivered within this long (longer than :data:`EVERY_TICK_HOLD_NS`), so a topic that stalls
+(and is then taken for stopped) still gets each late message's own sim time."""
 
 
 class ClockStamper:
@@ -124,20 +143,41 @@ class ClockStamper:
 
     Messages given a ``stream`` (their topic) come out in publication order across streams:
     a subscriber that falls behind takes each topic's queue in its own order, so a message of
-    one topic may arrive after a later one of another. A message is released only once every
-    stream still delivering (its newest message published within ``stale_ns`` of the newest
-    clock sample) has delivered one published at or after it. ``stale_ns`` (0.5 s) bounds how
-    long a quiet stream (a topic published once, or a subscriber whose topic stalled) holds
-    the others back: what a SIGKILL can lose of the held messages, on top of the bag's open
-    chunk. A topic that stalls for longer (under load one fell 2.3 s behind the others, in
-    ``make soak``) is written after the others, each message at its own sim time, and the
-    bag's chunks are then out of time order (valid MCAP; readers merge by log time). A 5 s
-    wait avoided that, but made a quiet topic hold every message for 5 s, so it is not the
-    default. The held messages are a heap by publication time, so a release costs what it
-    releases (the scan of every held message per callback it replaced cost 14 s of CPU per
-    10 s with 5 s of a fast sim's topics held), and the clock history is trimmed only below
-    the oldest held message and the newest message of each stream that delivered within
-    :data:`HISTORY_PIN_NS`, so a held or late message keeps its sample at any clock rate.
+    one topic may arrive after a later one of another. A message is released only once no
+    stream still delivering can deliver one published before it:
+
+    * an *every-tick* stream (its last :data:`EVERY_TICK_WINDOW` stamped messages one per
+      clock sample, :data:`EVERY_TICK_SPAN`: the sim's outputs) publishes its next message
+      after the clock sample that follows its newest one, so it holds back what was published
+      from that sample on. It counts as delivering while its newest message is within
+      :data:`EVERY_TICK_HOLD_NS` (5 s, at least ``stale_ns``) of the newest clock sample: a
+      sim topic stalled behind the others (under load three fell 2.3 s behind ``/clock``,
+      ``make soak``) has the others wait for it and every message is written in publication
+      order. If it really stops while ``/clock`` goes on (the topic unpublished, its writer
+      gone) the others wait the cap and are then written, each at its own sim time. If
+      ``/clock`` stops too (the sim died) it holds nothing: its next message could only follow
+      a clock sample that has not come, and everything published before the newest sample
+      is released. Until a stream has :data:`EVERY_TICK_WINDOW` stamped messages it is not
+      every-tick. Another node's topic at the clock's rate counts too (the same cap); should
+      it publish twice between two clock samples, its second message may be written after
+      others of that sample, at the same sim time (the bag's order holds).
+    * any other stream (a topic published once, e.g. ``ros2 topic pub --once``, a few times,
+      or at a rate unrelated to the clock's) holds back what was published after its newest
+      message while that is within ``stale_ns`` (0.5 s) of the newest clock sample.
+
+    What a SIGKILL can lose of the held messages, on top of the bag's open chunk: normally
+    the newest tick's (held until the next clock sample: one tick of delay); while another
+    stream is quiet, at most ``stale_ns`` of publication (wall) time; while an every-tick
+    stream is silent and ``/clock`` goes on, at most :data:`EVERY_TICK_HOLD_NS`. A stream
+    silent for longer is written after the others (each message at its own sim time; the
+    bag's chunks then out of time order, valid MCAP that readers merge by log time). The held
+    messages are a heap by publication time, so a release costs what it releases (10 s of a
+    fast sim, /clock and 5 topics at 800 Hz, one every-tick topic stopped, 16,000 messages
+    held: 0.20 s of CPU; 0.14 s with 0.5 s for every stream; the scan of every held message
+    per callback the heap replaced, 9.7 s), a callback's other work is per stream, and the clock
+    history is trimmed only below the oldest held message and the newest message of each
+    stream that delivered within :data:`HISTORY_PIN_NS`, so a held or late message keeps its
+    sample at any clock rate.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
@@ -162,6 +202,11 @@ class ClockStamper:
         # and whether two of its messages ever got the same one
         self._last_sample: Dict[Hashable, int] = {}
         self._several: Dict[Hashable, bool] = {}
+        # per stream: the serial numbers of the clock samples its last stamped messages got
+        # (self._first_serial is the serial of self._sources[0]), and the every-tick ones
+        self._first_serial = 0
+        self._ticks: Dict[Hashable, Deque[int]] = {}
+        self._every_tick: Set[Hashable] = set()
 
     def on_clock(self, source_ns: int, sim_ns: int) -> bool:
         """Add a clock sample; False if it is out of order (a second clock source: ignored)."""
@@ -182,6 +227,7 @@ class ClockStamper:
             if cut > 0:
                 del self._sources[:cut]
                 del self._values[:cut]
+                self._first_serial += cut
         return True
 
     def push(self, source_ns: int, item: Any, stream: Optional[Hashable] = None) -> None:
@@ -197,10 +243,17 @@ class ClockStamper:
         if everything:
             batch, self._pending = sorted(self._pending), []
         else:
-            newest = self._sources[-1]
+            sources = self._sources
+            newest = sources[-1]
             cutoff = newest
-            for last in self._latest.values():
-                if newest - last <= self._stale_ns:     # still delivering: wait for it
+            hold = max(EVERY_TICK_HOLD_NS, self._stale_ns)
+            for stream, last in self._latest.items():
+                if stream in self._every_tick:
+                    if newest - last <= hold:   # its next one follows the next clock sample
+                        k = bisect.bisect_right(sources, last)
+                        if k < len(sources):
+                            cutoff = min(cutoff, sources[k])
+                elif newest - last <= self._stale_ns:     # still delivering: wait for it
                     cutoff = min(cutoff, last + 1)
             pending, batch = self._pending, []
             while pending and pending[0][0] < cutoff:
@@ -220,5 +273,18 @@ class ClockStamper:
                     continue
                 self._several[stream] = self._several.get(stream, False) or repeat
                 self._last_sample[stream] = sample
+                self._classify(stream, self._first_serial + k)
             out.append((self._values[k], item))
         return out
+
+    def _classify(self, stream: Hashable, serial: int) -> None:
+        """Note that a message of ``stream`` got clock sample ``serial``; is it every-tick?"""
+        ticks = self._ticks.get(stream)
+        if ticks is None:
+            ticks = self._ticks[stream] = collections.deque(maxlen=EVERY_TICK_WINDOW)
+        ticks.append(serial)
+        low, high = EVERY_TICK_SPAN
+        if len(ticks) == EVERY_TICK_WINDOW and low <= ticks[-1] - ticks[0] + 1 <= high:
+            self._every_tick.add(stream)
+        else:
+            self._every_tick.discard(stream)

@@ -65,12 +65,12 @@ writes) then jitter by many ticks, which ruins a fit of v(t).  Without ``use_sim
 the DDS source timestamp (system time).  With ``use_sim_time`` the node keeps a reliable
 ``/clock`` history of (source timestamp, sim time) (:class:`~vehicle_longdyn.io.recorder.
 ClockStamper`) and gives each message the sim time that was current when it was published:
-the sim publishes ``/clock`` and then that
-tick's outputs, so every output carries exactly its tick's time (messages published before
-the first ``/clock`` sample the node received have no known sim time and are not recorded).
-A message is held until a later ``/clock`` sample arrives (one tick of delay), and the state
-machine sees the messages in publication order.  Publisher and node must share a system
-clock (one host, or synchronised hosts).
+the sim publishes ``/clock`` and then that tick's outputs, so every output carries exactly its
+tick's time (messages published before the first ``/clock`` sample the node received have no
+known sim time and are not recorded). A message is held until a later ``/clock`` sample
+arrives (one tick of delay; while a topic lags the others up to 0.5 s, 5 s for a sim topic:
+ClockStamper), and the state machine sees the messages in publication order.  Publisher and
+node must share a system clock (one host, or synchronised hosts).
 
 Ctrl-C or SIGTERM at any moment: the run in progress is marked partial (marker and metadata),
 ending at its last speed sample received; the bag is closed (MCAP summary and metadata.yaml
