@@ -5,6 +5,8 @@ from __future__ import annotations
 import struct
 import sys
 
+import pytest
+
 from bag_checks import check_bag
 from vehicle_longdyn.interfaces import FLOAT64, INT8
 from vehicle_longdyn.io import bags
@@ -120,7 +122,7 @@ def test_clock_stamper_waits_for_a_topic_stalled_by_a_reliable_repair():
     on. With a stale_ns longer than the stall nothing of current_gear is written ahead of
     speed: every message comes out in publication order (with the default 0.5 s, speed is
     taken for stopped and its backlog comes out after the others)."""
-    st = ClockStamper(stale_ns=5_000_000_000)
+    st = ClockStamper(stale_ns=5_000_000_000, hold_streams=('speed', 'current_gear'))
     tick = 10_000_000                                  # the sim's ticks, 10 ms of wall apart
     stall = 230                                        # speed's backlog: 2.3 s of ticks
     out = []
@@ -214,7 +216,7 @@ def test_a_stall_of_three_every_tick_topics_leaves_the_chunks_in_time_order(tmp_
     cap) and every message is written in publication order at its own tick's sim time: the
     bag's chunks stay in time order. With the default stale_ns taken for stopped after 0.5 s,
     the others were written ahead of them: "chunks out of time order" (4835 chunks)."""
-    st = ClockStamper()
+    st = ClockStamper(hold_streams=SIM_TOPICS)
     path = str(tmp_path / 'stall')
     rec = TopicRecorder(bags.BagWriter(path).open(),
                         {f'/car1/{n}': INT8 if n in ('current_gear', 'gear') else FLOAT64
@@ -254,7 +256,7 @@ def test_a_topic_published_once_holds_nothing_beyond_stale_ns():
     at the clock's rate) is not an every-tick stream: it holds the sim's topics back at most
     stale_ns (0.5 s) past its last message, not the every-tick cap (the 5 s of a301037 held
     every message 5 s: 40 s of sim time at RTF 8 not yet in the bag)."""
-    st = ClockStamper()
+    st = ClockStamper(hold_streams=SIM_TOPICS)
     got_at, published = {}, {}
     for k in range(1, 2001):                           # 5 s of wall time
         source, pubs = soak_tick(k)
@@ -273,12 +275,38 @@ def test_a_topic_published_once_holds_nothing_beyond_stale_ns():
     assert len(got_at) == len(published) - 4           # only the last tick's outputs wait
 
 
+@pytest.mark.parametrize('declared', [None, SIM_TOPICS], ids=['default', 'sim declared'])
+def test_an_undeclared_topic_at_the_clocks_rate_that_stops_holds_nothing_beyond_stale_ns(
+        declared):
+    """Another node's topic at the clock's rate (``ros2 topic pub -r 50 road_grade`` at a 50 Hz
+    clock, or ``cruise`` with control_rate_hz = the sim's rate_hz) for 60 ticks, then stopped:
+    it is not one of the declared streams (the sim's outputs), so it keeps stale_ns. Before,
+    any stream observed every-tick for 32 messages held the sim's topics the 5 s cap (40 s of
+    sim time at RTF 8 not in the bag, against the documented 0.5 s)."""
+    st = ClockStamper() if declared is None else ClockStamper(hold_streams=declared)
+    got_at, published = {}, {}
+    for k in range(1, 2001):                           # 5 s of wall time
+        source, pubs = soak_tick(k)
+        assert st.on_clock(source, k * SIM_TICK)
+        pubs = [p for p in pubs if p[1] in SIM_TOPICS]
+        if 400 <= k < 460:
+            pubs.append((source + 50, 'road_grade'))   # at the clock's rate, then stopped
+        for pub, name in pubs:
+            published[(name, k)] = pub
+            st.push(pub, (name, k), stream=name)
+            for stamp, key in st.ready():
+                assert stamp == key[1] * SIM_TICK
+                got_at[key] = source
+    assert held_for(got_at, published) <= 500_000_000 + WALL_TICK
+    assert len(got_at) == len(published) - 4           # only the last tick's outputs wait
+
+
 def test_an_every_tick_topic_that_stops_holds_the_others_at_most_the_cap():
     """The sim stops publishing speed (unpublished, or its writer gone) while /clock and its
     other outputs go on: speed has been arriving once per clock sample, so the others wait
     for it past stale_ns (a stall that long happens under load), but at most
     EVERY_TICK_HOLD_NS; then they are written, each at its own tick's time."""
-    st = ClockStamper()
+    st = ClockStamper(hold_streams=SIM_TOPICS)
     got_at, published = {}, {}
     ticks = EVERY_TICK_HOLD_NS // WALL_TICK + 400      # the cap and 1 s more
     for k in range(1, 200 + ticks):
@@ -308,7 +336,7 @@ def test_an_every_tick_topic_holds_nothing_when_the_clock_stops_too():
     speed (its next message could only follow a clock sample that never comes): everything
     published before the newest clock sample is written (before, tick 300's wheel_speed,
     tractive_force and current_gear waited for speed until the node ended)."""
-    st = ClockStamper()
+    st = ClockStamper(hold_streams=SIM_TOPICS)
     out = []
     for k in range(1, 301):
         source, pubs = soak_tick(k)
@@ -345,13 +373,53 @@ def count_opcodes(call):
     return count
 
 
+class CountedNs(int):
+    """A publication time whose comparisons are counted in :data:`TOUCHED`: what a scan of
+    the held messages inside a builtin (``sorted``, ``min``, ``list.sort``) touches, which no
+    opcode count sees."""
+
+    def __lt__(self, other):
+        TOUCHED[0] += 1
+        return int.__lt__(self, other)
+
+    def __le__(self, other):
+        TOUCHED[0] += 1
+        return int.__le__(self, other)
+
+    def __gt__(self, other):
+        TOUCHED[0] += 1
+        return int.__gt__(self, other)
+
+    def __ge__(self, other):
+        TOUCHED[0] += 1
+        return int.__ge__(self, other)
+
+    def __eq__(self, other):
+        TOUCHED[0] += 1
+        return int.__eq__(self, other)
+
+    __hash__ = int.__hash__
+
+
+TOUCHED = [0]
+
+
+def count_touches(call):
+    """Comparisons of the pushed publication times during ``call()``."""
+    before = TOUCHED[0]
+    call()
+    return TOUCHED[0] - before
+
+
 def test_a_release_costs_what_it_releases_while_an_every_tick_topic_holds_the_rest():
     """A fast sim (800 Hz of /clock, four every-tick topics) whose speed stops: the others are
     held up to the cap (5 s: 4,000 ticks), 11,700 messages at its end. A callback's work does
     not grow with the messages held (a scan of every held message per callback cost 14 s of
-    CPU per 10 s; the heap 0.20 s): the opcodes of a second of callbacks late in the hold are
-    those of one early in it."""
-    st = ClockStamper()
+    CPU per 10 s; the heap 0.20 s): the opcodes of a second of callbacks late in the hold, and
+    the comparisons of held messages' publication times (what a scan inside a builtin such as
+    ``sorted(self._pending)`` touches: a sort of the held list per callback passes the opcode
+    count, not this one), are those of one early in it."""
+    st = ClockStamper(hold_streams=SIM_TOPICS)
     tick = 1_250_000                                   # 800 Hz of wall time
 
     def second(start):
@@ -361,13 +429,16 @@ def test_a_release_costs_what_it_releases_while_an_every_tick_topic_holds_the_re
             st.ready()
             for i, name in enumerate(SIM_TOPICS):
                 if name != 'speed' or k <= 100:
-                    st.push(source + 1 + i, (name, k), stream=name)
+                    st.push(CountedNs(source + 1 + i), (name, k), stream=name)
                     st.ready()
 
     second(1)                                          # speed every tick, stops after 100
     early = count_opcodes(lambda: second(801))         # 2,100 .. 4,500 held
-    second(1601)
-    second(2401)
+    early_touched = count_touches(lambda: second(1601))
+    late_touched = count_touches(lambda: second(2401))
     late = count_opcodes(lambda: second(3201))         # 9,300 .. 11,700 held
     assert len(st._pending) > 11_000
     assert late < 1.2 * early, (early, late)
+    # each push compares its time with the held ones' (so the count sees the held messages)
+    assert early_touched >= 2400, early_touched
+    assert late_touched < 1.2 * early_touched, (early_touched, late_touched)

@@ -22,7 +22,8 @@ import bisect
 import collections
 import heapq
 import struct
-from typing import Any, Deque, Dict, Hashable, List, Mapping, Optional, Set, Tuple
+from typing import (Any, Deque, Dict, Hashable, Iterable, List, Mapping, Optional, Set,
+                    Tuple)
 
 from vehicle_longdyn.interfaces import NS_PER_S, QosSpec, RECORD_QOS
 from vehicle_longdyn.io.bags import BagWriter
@@ -114,11 +115,13 @@ heartbeat every 3 s; under load three sim topics fell 2.3 s behind, ``make soak`
 most a SIGKILL can then lose of the held messages (at real_time_factor 8, 40 s of sim time)."""
 
 EVERY_TICK_WINDOW = 32
-"""A stream is an every-tick stream (the sim's outputs: one message after each ``/clock``
-sample) when its last this many stamped messages fell on :data:`EVERY_TICK_SPAN` clock
-samples: one message per sample within about 10 %, so a lost ``/clock`` sample (two messages on
-one) or a skipped tick is allowed, and a topic published once, a few times, or at a rate
-unrelated to the clock's (the coast-down's 20 Hz commands on a 50 Hz clock span 80) is not."""
+"""A stream declared in ``ClockStamper(hold_streams=...)`` (the sim's outputs: one message
+after each ``/clock`` sample) is an every-tick stream, which may hold the others back up to
+:data:`EVERY_TICK_HOLD_NS`, while its last this many stamped messages fell on
+:data:`EVERY_TICK_SPAN` clock samples: one message per sample within about 10 %, so a lost
+``/clock`` sample (two messages on one) or a skipped tick is allowed, and a declared topic
+published once, a few times, or at a rate unrelated to the clock's is not (the coast-down's
+20 Hz commands on a 50 Hz clock span 80; they are not declared either)."""
 
 EVERY_TICK_SPAN = (30, 35)
 """The clock samples, first to last, that :data:`EVERY_TICK_WINDOW` messages of an every-tick
@@ -146,38 +149,48 @@ class ClockStamper:
     one topic may arrive after a later one of another. A message is released only once no
     stream still delivering can deliver one published before it:
 
-    * an *every-tick* stream (its last :data:`EVERY_TICK_WINDOW` stamped messages one per
-      clock sample, :data:`EVERY_TICK_SPAN`: the sim's outputs) publishes its next message
-      after the clock sample that follows its newest one, so it holds back what was published
-      from that sample on. It counts as delivering while its newest message is within
-      :data:`EVERY_TICK_HOLD_NS` (5 s, at least ``stale_ns``) of the newest clock sample: a
-      sim topic stalled behind the others (under load three fell 2.3 s behind ``/clock``,
-      ``make soak``) has the others wait for it and every message is written in publication
-      order. If it really stops while ``/clock`` goes on (the topic unpublished, its writer
-      gone) the others wait the cap and are then written, each at its own sim time. If
-      ``/clock`` stops too (the sim died) it holds nothing: its next message could only follow
-      a clock sample that has not come, and everything published before the newest sample
-      is released. Until a stream has :data:`EVERY_TICK_WINDOW` stamped messages it is not
-      every-tick. Another node's topic at the clock's rate counts too (the same cap); should
-      it publish twice between two clock samples, its second message may be written after
-      others of that sample, at the same sim time (the bag's order holds).
+    * a stream named in ``hold_streams`` (the node declares the sim's output topics,
+      :data:`~vehicle_longdyn.interfaces.OUTPUT_TOPICS`) that is also observed *every-tick*
+      (its last :data:`EVERY_TICK_WINDOW` stamped messages one per clock sample,
+      :data:`EVERY_TICK_SPAN`) publishes its next message after the clock sample that follows
+      its newest one, so it holds back what was published from that sample on. It counts as
+      delivering while its newest message is within :data:`EVERY_TICK_HOLD_NS` (5 s, at least
+      ``stale_ns``) of the newest clock sample: a sim topic stalled behind the others (under
+      load three fell 2.3 s behind ``/clock``, ``make soak``) has the others wait for it and
+      every message is written in publication order. If it really stops while ``/clock`` goes
+      on (the topic unpublished, its writer gone) the others wait the cap and are then
+      written, each at its own sim time. If ``/clock`` stops too (the sim died) it holds
+      nothing: its next message could only follow a clock sample that has not come, and
+      everything published before the newest sample is released. Until it has
+      :data:`EVERY_TICK_WINDOW` stamped messages it is not every-tick.
     * any other stream (a topic published once, e.g. ``ros2 topic pub --once``, a few times,
-      or at a rate unrelated to the clock's) holds back what was published after its newest
-      message while that is within ``stale_ns`` (0.5 s) of the newest clock sample.
+      at its own rate, or at the clock's rate but not declared: ``ros2 topic pub -r 50`` at a
+      50 Hz clock, a ``cruise`` node whose ``control_rate_hz`` is the sim's ``rate_hz``) holds
+      back what was published after its newest message while that is within ``stale_ns``
+      (0.5 s) of the newest clock sample.
+
+    Messages pushed without a stream hold nothing back and are released as soon as a later
+    clock sample is known (one tick).
 
     What a SIGKILL can lose of the held messages, on top of the bag's open chunk: normally
-    the newest tick's (held until the next clock sample: one tick of delay); while another
-    stream is quiet, at most ``stale_ns`` of publication (wall) time; while an every-tick
-    stream is silent and ``/clock`` goes on, at most :data:`EVERY_TICK_HOLD_NS`. A stream
-    silent for longer is written after the others (each message at its own sim time; the
-    bag's chunks then out of time order, valid MCAP that readers merge by log time). The held
-    messages are a heap by publication time, so a release costs what it releases (10 s of a
-    fast sim, /clock and 5 topics at 800 Hz, one every-tick topic stopped, 16,000 messages
-    held: 0.20 s of CPU; 0.14 s with 0.5 s for every stream; the scan of every held message
-    per callback the heap replaced, 9.7 s), a callback's other work is per stream, and the clock
-    history is trimmed only below the oldest held message and the newest message of each
-    stream that delivered within :data:`HISTORY_PIN_NS`, so a held or late message keeps its
-    sample at any clock rate.
+    what was published after the newest message of the slowest stream that is still
+    delivering, until its next message: the coast-down node's own commands (``control_rate_hz``,
+    20 Hz of node-clock time by default) hold back up to one control period (at most
+    ``stale_ns`` of wall time), the sim's outputs one tick (until the next clock sample);
+    while another stream is quiet, at most ``stale_ns`` of publication (wall) time; while a
+    declared every-tick stream is silent and ``/clock`` goes on, at most
+    :data:`EVERY_TICK_HOLD_NS`. All of these are measured from the newest clock sample
+    received: a ``/clock`` reader that stalls (the node behind on ``/clock`` alone) holds
+    everything published after that sample until the next one arrives, however long. A
+    stream silent for longer than its cap is written after the others (each message at its
+    own sim time; the bag's chunks then out of time order, valid MCAP that readers merge by
+    log time). The held messages are a heap by publication time, so a release costs what it
+    releases (10 s of a fast sim, /clock and 5 topics at 800 Hz, one every-tick topic
+    stopped, 16,000 messages held: 0.20 s of CPU; 0.14 s with 0.5 s for every stream; the
+    scan of every held message per callback the heap replaced, 9.7 s), a callback's other
+    work is per stream, and the clock history is trimmed only below the oldest held message
+    and the newest message of each stream that delivered within :data:`HISTORY_PIN_NS`, so a
+    held or late message keeps its sample at any clock rate.
 
     At the end (:meth:`ready` with ``everything``, an interrupt) the newest clock samples may
     still be queued while messages of their ticks have arrived. A stream that has never had
@@ -187,7 +200,9 @@ class ClockStamper:
     rather than stamped with the time of the message before it (a doubled stamp).
     """
 
-    def __init__(self, history: int = 20000, stale_ns: int = 500_000_000):
+    def __init__(self, history: int = 20000, stale_ns: int = 500_000_000, *,
+                 hold_streams: Iterable[Hashable] = ()):
+        self._may_hold = frozenset(hold_streams)    # may be every-tick (the sim's outputs)
         self._sources: List[int] = []
         self._values: List[int] = []
         # a heap by (publication time, arrival order)
@@ -232,7 +247,8 @@ class ClockStamper:
 
     def push(self, source_ns: int, item: Any, stream: Optional[Hashable] = None) -> None:
         self._order += 1
-        heapq.heappush(self._pending, (int(source_ns), self._order, item, stream))
+        # the key as given (an int; a test counts what its comparisons touch)
+        heapq.heappush(self._pending, (source_ns, self._order, item, stream))
         if stream is not None:
             self._latest[stream] = max(self._latest.get(stream, 0), int(source_ns))
 
@@ -273,7 +289,8 @@ class ClockStamper:
                     continue
                 self._several[stream] = self._several.get(stream, False) or repeat
                 self._last_sample[stream] = sample
-                self._classify(stream, self._first_serial + k)
+                if stream in self._may_hold:
+                    self._classify(stream, self._first_serial + k)
             out.append((self._values[k], item))
         return out
 

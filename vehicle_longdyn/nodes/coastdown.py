@@ -99,7 +99,7 @@ from vehicle_longdyn.coastdown.procedure import (air_density, CoastdownProcedure
                                                  upshift_speeds, wind_direction_for)
 from vehicle_longdyn.interfaces import (CLOCK_TOPIC, COASTDOWN_RECORDED_TOPICS, FLOAT64,
                                         INPUT_TOPICS, INT8, METADATA_TOPIC, NS_PER_S,
-                                        RUN_MARKER_TOPIC, STRING)
+                                        OUTPUT_TOPICS, RUN_MARKER_TOPIC, STRING)
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import ConfigError
 from vehicle_longdyn.io.recorder import ClockStamper, TopicRecorder
@@ -170,7 +170,7 @@ class CoastdownNode(Node):
 
         # Stamps: the publication time on the node clock (module docstring, "Time").
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
-        self._stamper = ClockStamper(CLOCK_HISTORY)
+        self._stamper = ClockStamper(CLOCK_HISTORY, hold_streams=OUTPUT_TOPICS)
         self._grid = {'speed_samples': 0, 'gaps': 0, 'doubled_stamps': 0}
         self._last_speed_ns: Optional[int] = None
         self._last_speed: Optional[float] = None     # its value, m/s
