@@ -11,9 +11,10 @@ sets is :mod:`vehicle_longdyn.nodes.settings`; how is :mod:`vehicle_longdyn.node
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
-from vehicle_longdyn.coastdown.procedure import ProcedureSettings, SETTINGS_RENAMES
+from vehicle_longdyn.coastdown.procedure import (air_density, ProcedureSettings,
+                                                 SETTINGS_RENAMES)
 from vehicle_longdyn.driver.controller import DriverParams
 from vehicle_longdyn.io.parameter_set import ParameterSet
 from vehicle_longdyn.io.sensors import SensorSettings
@@ -140,6 +141,37 @@ class CoastdownSettings(ParameterGroup):
         """The settings the test procedure (``coastdown/procedure.py``) runs on."""
         return ProcedureSettings(**{name: getattr(self, name) for name in
                                     ProcedureSettings.__dataclass_fields__})
+
+    def test_conditions(self, sim: Mapping[str, Any], have_sim: bool) -> Dict[str, Any]:
+        """The test's vehicle and ambient conditions for the coast-down metadata (``mass_kg``,
+        ``wheel_radius_m``, ``vehicle_source``, ``ambient``): these settings, their 0 taken
+        from the sim's parameter values ``sim`` (``{'vehicle.mass': ..}``; None when unknown;
+        without a sim, ``have_sim`` False, no wind)."""
+        def given(value: float, key: str) -> Optional[float]:
+            if value:
+                return float(value)
+            got = sim.get(key)
+            return None if got is None else float(got)
+
+        temperature = given(self.ambient_air_temperature_k, 'environment.air_temperature')
+        pressure = given(self.ambient_air_pressure_pa, 'environment.air_pressure')
+        density = air_density(temperature, pressure,
+                              None if self.ambient_air_temperature_k
+                              or self.ambient_air_pressure_pa
+                              else sim.get('environment.air_density'))
+        wind = given(self.ambient_wind_speed_m_per_s, 'environment.wind_speed')
+        if wind is None:
+            wind = None if have_sim else 0.0
+        sources = ['parameter' if value else ('sim' if key in sim else 'unknown')
+                   for value, key in ((self.mass_kg, 'vehicle.mass'),
+                                      (self.wheel_radius_m, 'vehicle.wheel_radius'))]
+        return {
+            'mass_kg': given(self.mass_kg, 'vehicle.mass'),
+            'wheel_radius_m': given(self.wheel_radius_m, 'vehicle.wheel_radius'),
+            'vehicle_source': {'mass': sources[0], 'wheel_radius': sources[1]},
+            'ambient': {'air_temperature_k': temperature, 'air_pressure_pa': pressure,
+                        'air_density_kg_per_m3': density, 'wind_speed_m_per_s': wind,
+                        'wind_direction_deg': sim.get('environment.wind_direction_deg')}}
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,8 @@ coast-down node's):
 * :class:`ClockStamper` - for a recorder on sim time: gives each message the sim time that was
   current when it was published (``/clock`` samples against publication times), in
   publication order, whatever order the executor delivers the subscriptions in.
+* :class:`StampGrid` - counts the gaps and doubled stamps of one topic's log times (a
+  recorder that fell behind a too-fast sim).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from typing import (Any, Deque, Dict, Hashable, Iterable, List, Mapping, Optiona
 from vehicle_longdyn.interfaces import NS_PER_S, QosSpec, RECORD_QOS
 from vehicle_longdyn.io.bags import BagWriter
 
-__all__ = ['TopicRecorder', 'ClockStamper']
+__all__ = ['TopicRecorder', 'ClockStamper', 'StampGrid']
 
 _F64 = struct.Struct('<d')
 _I8 = struct.Struct('<b')
@@ -170,7 +172,8 @@ class ClockStamper:
       (0.5 s) of the newest clock sample.
 
     Messages pushed without a stream hold nothing back and are released as soon as a later
-    clock sample is known (one tick).
+    clock sample is known (one tick): the coast-down node feeds its procedure's inputs through
+    a second stamper that way, so its decisions never wait for the hold.
 
     What a SIGKILL can lose of the held messages, on top of the bag's open chunk: normally
     what was published after the newest message of the slowest stream that is still
@@ -305,3 +308,32 @@ class ClockStamper:
             self._every_tick.add(stream)
         else:
             self._every_tick.discard(stream)
+
+
+class StampGrid:
+    """Gaps and doubled stamps in one topic's log times, in :attr:`counts` (``{samples: n,
+    'gaps': n, 'doubled_stamps': n}``, ``samples`` the name given): a step <= 0 is a doubled
+    stamp, one longer than 1.5 times the shortest step seen a gap (a lost sample)."""
+
+    def __init__(self, samples: str = 'samples'):
+        self._samples = samples
+        self.counts = {samples: 0, 'gaps': 0, 'doubled_stamps': 0}
+        self.last_ns: Optional[int] = None          # the newest stamp added
+        self._step_ns: Optional[int] = None
+
+    def add(self, stamp_ns: int) -> bool:
+        """Count one stamp; True when it is a gap or a doubled stamp."""
+        counts = self.counts
+        counts[self._samples] += 1
+        last, self.last_ns = self.last_ns, stamp_ns
+        if last is None:
+            return False
+        step = stamp_ns - last
+        if step <= 0:
+            counts['doubled_stamps'] += 1
+        elif self._step_ns and step > 1.5 * self._step_ns:
+            counts['gaps'] += 1
+        else:
+            self._step_ns = min(step, self._step_ns or step)
+            return False
+        return True

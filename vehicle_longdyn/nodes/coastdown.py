@@ -68,9 +68,13 @@ ClockStamper`) and gives each message the sim time that was current when it was 
 the sim publishes ``/clock`` and then that tick's outputs, so every output carries exactly its
 tick's time (messages published before the first ``/clock`` sample the node received have no
 known sim time and are not recorded). A message is held until a later ``/clock`` sample
-arrives (one tick of delay; while a topic lags the others up to 0.5 s, 5 s for a sim topic:
-ClockStamper), and the state machine sees the messages in publication order.  Publisher and
-node must share a system clock (one host, or synchronised hosts).
+arrives (one tick of delay; while a topic lags the others up to 0.5 s, 5 s for a sim output:
+ClockStamper), so the bag is in publication order. The state machine's inputs (``speed``,
+``current_gear``) go through a second stamper fed the same ``/clock`` samples without that
+hold: it sees each one tick after its publication, at its own sim time, in publication order
+of the two, and a marker it sets is written into the bag through the first stamper at the
+publication time of the sample that triggered it (in time order with the held messages).
+Publisher and node must share a system clock (one host, or synchronised hosts).
 
 Ctrl-C or SIGTERM at any moment: the run in progress is marked partial (marker and metadata),
 ending at its last speed sample received; the bag is closed (MCAP summary and metadata.yaml
@@ -94,15 +98,15 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64, Int8, String
 
-from vehicle_longdyn.coastdown.procedure import (air_density, CoastdownProcedure, Command,
-                                                 Finished, Marker, Phase, SetWind,
-                                                 upshift_speeds, wind_direction_for)
+from vehicle_longdyn.coastdown.procedure import (CoastdownProcedure, Command, Finished,
+                                                 Marker, Phase, SetWind, upshift_speeds,
+                                                 wind_direction_for)
 from vehicle_longdyn.interfaces import (CLOCK_TOPIC, COASTDOWN_RECORDED_TOPICS, FLOAT64,
                                         INPUT_TOPICS, INT8, METADATA_TOPIC, NS_PER_S,
                                         OUTPUT_TOPICS, RUN_MARKER_TOPIC, STRING)
 from vehicle_longdyn.io.bags import BagError, BagWriter
 from vehicle_longdyn.io.config import ConfigError
-from vehicle_longdyn.io.recorder import ClockStamper, TopicRecorder
+from vehicle_longdyn.io.recorder import ClockStamper, StampGrid, TopicRecorder
 from vehicle_longdyn.nodes.common import (INPUT_QOS, interrupts_deferred, MARKER_QOS,
                                           METADATA_QOS, one_line, RECORD_QOS, run_node,
                                           Throttle)
@@ -112,6 +116,7 @@ from vehicle_longdyn.nodes.parameters import declare_parameters
 from vehicle_longdyn.nodes.settings import COASTDOWN_PARAMETERS, SIM_PARAMETERS
 
 MSG_CLASSES = {FLOAT64: Float64, INT8: Int8}
+DECISION_INPUTS = ('speed', 'current_gear')     # what the procedure reads
 
 FORMAT_VERSION = 1
 CLOCK_HISTORY = 20000           # /clock samples kept for stamping (minutes at 100 Hz)
@@ -170,11 +175,13 @@ class CoastdownNode(Node):
 
         # Stamps: the publication time on the node clock (module docstring, "Time").
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        # the bag's (the sim's outputs may hold the rest) and the procedure's (no hold)
         self._stamper = ClockStamper(CLOCK_HISTORY, hold_streams=OUTPUT_TOPICS)
-        self._grid = {'speed_samples': 0, 'gaps': 0, 'doubled_stamps': 0}
-        self._last_speed_ns: Optional[int] = None
-        self._last_speed: Optional[float] = None     # its value, m/s
-        self._speed_step_ns: Optional[int] = None
+        self._inputs = ClockStamper(CLOCK_HISTORY)
+        self._decided_source: Optional[int] = None  # publication time of its newest sample
+        self._speed_grid = StampGrid('speed_samples')
+        self._grid = self._speed_grid.counts
+        self._last_speed: Optional[float] = None     # the newest speed recorded, m/s
         self._grid_warn = Throttle(WARN_PERIOD_S)
         if self._use_sim_time:
             self.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, RECORD_QOS)
@@ -221,6 +228,8 @@ class CoastdownNode(Node):
             with interrupts_deferred():      # a message taken is recorded, then Ctrl-C
                 if self._use_sim_time and source_ns > 0:
                     self._stamper.push(source_ns, (name, msg.data), stream=name)
+                    if name in DECISION_INPUTS:
+                        self._inputs.push(source_ns, (name, msg.data, source_ns))
                     self._flush()
                 else:
                     # Wall time: the publication time itself (the node clock is system time).
@@ -233,15 +242,21 @@ class CoastdownNode(Node):
         sim_ns = msg.clock.sec * NS_PER_S + msg.clock.nanosec
         with interrupts_deferred():          # the messages it releases are recorded
             if self._stamper.on_clock(source_ns, sim_ns):
+                self._inputs.on_clock(source_ns, sim_ns)
                 self._flush()
 
     def _flush(self, everything: bool = False) -> None:
-        """Handle, in publication order, the messages published before the newest /clock
-        sample (all of them with ``everything``), each at its sim time (ClockStamper)."""
+        """The procedure's inputs published before the newest /clock sample, then the bag's
+        messages it releases (all of them with ``everything``), each at its sim time."""
+        for stamp_ns, (name, value, source_ns) in self._inputs.ready(everything):
+            self._decide(name, value, stamp_ns, source_ns)
         unstamped = self._stamper.unstamped
         unknown = self._stamper.unknown_at_end
         for stamp_ns, (name, value) in self._stamper.ready(everything):
-            self._handle(name, value, stamp_ns)
+            if name is Marker:
+                self._write_marker(value)
+            else:
+                self._record(name, value, stamp_ns)
         if unstamped == 0 < self._stamper.unstamped:
             # published while discovery was still matching /clock: no known sim time
             self.get_logger().info('messages published before the first /clock sample are '
@@ -253,17 +268,26 @@ class CoastdownNode(Node):
                                    'recorded (their sim time is unknown)')
 
     def _handle(self, name: str, value, stamp_ns: int) -> None:
-        """Record one message at ``stamp_ns`` and feed the state machine."""
+        """Wall time: record one message at ``stamp_ns`` and feed the state machine."""
+        self._last_ns = max(self._last_ns, int(stamp_ns))
+        self._record(name, value, stamp_ns)
+        self._decide(name, value, stamp_ns)
+
+    def _record(self, name: str, value, stamp_ns: int) -> None:
+        """Record one message at ``stamp_ns``."""
         stamp_ns = max(int(stamp_ns), 0)
-        self._last_ns = max(self._last_ns, stamp_ns)
         self._write(self._rec.record, self._topics[name], stamp_ns, value)
-        if isinstance(value, float) and not math.isfinite(value):
-            return      # kept as received (the bag is a recording); never used for decisions
-        if name == 'speed':
+        if name == 'speed' and math.isfinite(value):    # NaN: kept, never used
             self._check_grid(stamp_ns)
             self._last_speed = float(value)
-        if self._closing:
+
+    def _decide(self, name: str, value, stamp_ns: int, source_ns: Optional[int] = None) -> None:
+        """Feed the state machine one of its inputs (its publication time on sim time)."""
+        if self._closing or (isinstance(value, float) and not math.isfinite(value)):
             return
+        stamp_ns = max(int(stamp_ns), 0)
+        if stamp_ns >= self._last_ns:
+            self._last_ns, self._decided_source = stamp_ns, source_ns
         if name == 'speed':
             self._apply(self.procedure.on_speed(stamp_ns, float(value)))
         elif name == 'current_gear':
@@ -272,70 +296,39 @@ class CoastdownNode(Node):
     def _check_grid(self, stamp_ns: int) -> None:
         """Count doubled stamps and gaps on ``speed`` (the node fell behind a fast sim)."""
         grid = self._grid
-        grid['speed_samples'] += 1
-        last, self._last_speed_ns = self._last_speed_ns, stamp_ns
-        if last is None:
-            return
-        step = stamp_ns - last
-        if step <= 0:
-            grid['doubled_stamps'] += 1
-        elif self._speed_step_ns and step > 1.5 * self._speed_step_ns:
-            grid['gaps'] += 1
-        else:
-            self._speed_step_ns = min(step, self._speed_step_ns or step)
-            return
-        if self._use_sim_time and self._grid_warn.ready('grid'):
+        if self._speed_grid.add(stamp_ns) and self._use_sim_time \
+                and self._grid_warn.ready('grid'):
             self.get_logger().warning(
                 f'speed samples lost or doubled ({grid["gaps"]} gaps, '
                 f'{grid["doubled_stamps"]} doubled stamps so far): this node cannot keep up '
                 'with the sim; lower its real_time_factor or rate_hz')
 
     def _marker(self, marker: Marker) -> None:
+        """Publish a marker; into the bag now, or (sim time, not closing) through the bag's
+        stamper at the publication time of the sample that triggered it."""
         record, speed = marker.run, marker.speed_m_per_s
         obj = {'run': record.run, 'event': marker.event, 'direction': record.direction,
                'time_ns': marker.time_ns,
                'speed_m_per_s': None if speed is None else round(speed, 6)}
         text = json.dumps(obj, sort_keys=True)
-        self._write(self._rec.record, self._marker_topic, marker.time_ns, text)
+        if self._decided_source is None or self._closing:
+            self._write_marker((marker.time_ns, text))
+        else:
+            self._stamper.push(self._decided_source, (Marker, (marker.time_ns, text)))
         self._publish_live(self._pub_marker, String(data=text))
         self.get_logger().info(f'run {record.run} ({"+" if record.direction > 0 else "-"}): '
                                f'{marker.event} at {marker.time_ns / NS_PER_S:.3f} s, speed '
                                f'{speed if speed is not None else float("nan"):.2f} m/s')
 
     def metadata(self) -> Dict[str, Any]:
-        s, sim = self.settings, self._sim_values
-
-        def given(value: float, key: str) -> Optional[float]:
-            if value:
-                return float(value)
-            got = sim.get(key)
-            return None if got is None else float(got)
-
-        temperature = given(s.ambient_air_temperature_k, 'environment.air_temperature')
-        pressure = given(s.ambient_air_pressure_pa, 'environment.air_pressure')
-        density = air_density(temperature, pressure,
-                              None if s.ambient_air_temperature_k or s.ambient_air_pressure_pa
-                              else sim.get('environment.air_density'))
-        wind = given(s.ambient_wind_speed_m_per_s, 'environment.wind_speed')
-        if wind is None:
-            wind = 0.0 if not self._sim_name else None
-        sources = []
-        for value, key in ((s.mass_kg, 'vehicle.mass'),
-                           (s.wheel_radius_m, 'vehicle.wheel_radius')):
-            sources.append('parameter' if value else ('sim' if key in sim else 'unknown'))
-        namespace = self.get_namespace()
+        s = self.settings
         return {
             'tool': 'coastdown', 'format_version': FORMAT_VERSION,
-            'namespace': namespace, 'topics': dict(self._topics),
+            'namespace': self.get_namespace(), 'topics': dict(self._topics),
             'marker_topic': self._marker_topic, 'time_base': 'log_time_ns',
-            'mass_kg': given(s.mass_kg, 'vehicle.mass'),
-            'wheel_radius_m': given(s.wheel_radius_m, 'vehicle.wheel_radius'),
-            'vehicle_source': {'mass': sources[0], 'wheel_radius': sources[1]},
-            'sim_node': self._sim_name or None,
-            'ambient': {'air_temperature_k': temperature, 'air_pressure_pa': pressure,
-                        'air_density_kg_per_m3': density, 'wind_speed_m_per_s': wind,
-                        'wind_direction_deg': sim.get(WIND_PARAMETER)},
-            'grade': s.grade, 'start_speed_m_per_s': s.start_speed_m_per_s,
+            **s.test_conditions(self._sim_values, bool(self._sim_name)),
+            'sim_node': self._sim_name or None, 'grade': s.grade,
+            'start_speed_m_per_s': s.start_speed_m_per_s,
             'end_speed_m_per_s': s.end_speed_m_per_s, 'alternate_direction': s.alternate_direction,
             'watch_only': s.watch_only, 'runs_planned': s.runs,
             'runs_completed': self.procedure.completed,
@@ -345,10 +338,15 @@ class CoastdownNode(Node):
                               unknown_at_end=self._stamper.unknown_at_end),
         }
 
-    def _write_metadata(self) -> None:
+    def _write_marker(self, marker) -> None:
+        """A marker ``(time_ns, text)`` into the bag, then the metadata as it is now."""
+        self._write(self._rec.record, self._marker_topic, *marker)
+        self._write(self._rec.write_metadata, self.metadata(), self._metadata_topic)
+
+    def _write_metadata(self, bag: bool = True) -> None:
         meta = self.metadata()
-        # before the first recorded message: stamped at the first recorded time
-        self._write(self._rec.write_metadata, meta, self._metadata_topic)
+        if bag:   # before the first recorded message: stamped at the first recorded time
+            self._write(self._rec.write_metadata, meta, self._metadata_topic)
         self._publish_live(self._pub_metadata, String(data=json.dumps(meta, sort_keys=True)))
 
     def _write(self, write, *args) -> None:
@@ -385,8 +383,8 @@ class CoastdownNode(Node):
             if isinstance(action, Command):
                 self._publish_command()
             elif isinstance(action, Marker):
-                self._marker(action)
-                self._write_metadata()
+                self._marker(action)                # with the metadata into the bag
+                self._write_metadata(bag=False)
             elif isinstance(action, SetWind):
                 self._set_wind(action.direction)
             elif isinstance(action, Finished):
@@ -448,10 +446,10 @@ class CoastdownNode(Node):
             self._flush(everything=True)
         # The run ends at its last speed sample (the marker's instant and speed): samples
         # still in transit (a node behind a fast sim) are not in the bag nor claimed by it.
-        if self._last_speed_ns is None:
+        if self._speed_grid.last_ns is None:
             actions = self.procedure.interrupt(self._last_ns)
         else:
-            actions = self.procedure.interrupt(self._last_speed_ns, self._last_speed)
+            actions = self.procedure.interrupt(self._speed_grid.last_ns, self._last_speed)
         for action in actions:
             if isinstance(action, Marker):
                 self._marker(action)
