@@ -167,3 +167,28 @@ def test_target_coefficients_give_f0_f1_f2_on_a_level_road():
     np.testing.assert_allclose(road_load_n(cfg, 20.0, grade),
                                (f0 + f1 * 20.0) * np.cos(th) + f2 * 400.0
                                + cfg.vehicle.mass_kg * g * np.sin(th), rtol=1e-14)
+
+
+@pytest.mark.parametrize('k', [1, 4, 13])
+def test_a_launch_caught_by_the_stop_books_the_motor_at_its_own_speed(k):
+    # The EV on the UDDS, error-controlled, its mass changed in the 12th digit (each k a run
+    # whose launch at 510 s or 959 s a macro step catches as coming to rest: the wheels spun
+    # up inside the step, then the stop zeroed the locked motor). Before the fix, the battery's
+    # booking took the motor's mean speed as half its start speed: a mean torque of 1e6 N m,
+    # 31.6 GW at the battery, motor loss +48.6 % (k = 1), +13.3 % (4), +35757 % (13).
+    # Oracles: the battery can never draw more than the motor's rated power plus its loss
+    # polynomial at the rated torque and the top speed, plus the accessories (config numbers,
+    # by hand); and the motor loss of the run is the fixed 1 kHz run's within the 0.1 %
+    # (that run steps every 1 ms, so no stop swallows a launch's spin-up).
+    from vehicle_longdyn.api import drive_cycle
+    base = load_config(config_path('ev.yaml'))
+    cfg = config_from_flat({'vehicle.mass': base.vehicle.mass_kg * (1.0 + 1e-12 * k)}, base)
+    m = cfg.motor
+    w_top = m.max_rpm * 2.0 * np.pi / 60.0
+    loss_top = (m.loss_kc_w_per_nm2 * m.max_torque_nm ** 2 + m.loss_ki_w_per_rad_per_s * w_top
+                + m.loss_kw_w_per_rad2_per_s2 * w_top ** 2 + m.loss_c_w)
+    bound_w = m.max_power_w + loss_top + cfg.electrical.aux_power_w
+    run = drive_cycle(cfg, 'udds')
+    assert np.max(np.abs(run.result['battery_power_w'])) <= bound_w
+    ref = drive_cycle(cfg, 'udds', physics_rate_hz=1000.0).result.energy['motor']
+    assert run.result.energy['motor'] == pytest.approx(ref, rel=1e-3)

@@ -180,9 +180,13 @@ def _step_inline(p, tab, s, throttle, brake, gear_cmd, road, dt):
     caller."""
     e_src0 = s[ST.E_SRC]
     we0 = s[ST.WE]
-    _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt)
+    # the source's mean speed over the motion: from the end speed the motion booked its work
+    # at, not the speed a stop inside the step sets afterwards (a locked motor caught at rest
+    # ends at 0, so 0.5 we0 made work / (w dt) a mean torque of 1e6 N m at a launch the stop
+    # caught: a 31.6 GW battery power and 381 MJ of motor loss on one EV UDDS run)
+    w_end = _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt)
     work = s[ST.E_SRC] - e_src0
-    w_mean = 0.5 * (we0 + s[ST.WE])
+    w_mean = 0.5 * (we0 + w_end)
     # each books only for its powertrain (asked here: a call that returns at once is not free)
     if p[FU.MODEL] >= 0.5:
         FU.book(p, tab, s, AC.source_throttle(p, s, min(max(throttle, 0.0), 1.0)), w_mean,
@@ -193,7 +197,10 @@ def _step_inline(p, tab, s, throttle, brake, gear_cmd, road, dt):
 
 @jit_inline
 def _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt):
-    """The motion over one step: gears, loads, brakes, drive, body and wheels, stopping."""
+    """The motion over one step: gears, loads, brakes, drive, body and wheels, stopping.
+
+    Returns the engine (motor) speed at the end of the motion, before a stop inside the step
+    zeroes a locked driveline: the speed the step's source work was booked at."""
     cth, sth, fzs_f, fzs_r = road
     throttle = min(max(throttle, 0.0), 1.0)
     brake = min(max(brake, 0.0), 1.0)
@@ -232,7 +239,7 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt):
         if held:
             _set_holding(s, fx, fz_f, fz_r)
             finish_engine(p, tab, s)
-            return
+            return s[ST.WE]
         s[ST.STUCK] = 0.0
 
     # ---- resistive forces (explicit) ----
@@ -258,12 +265,16 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt):
     r_wr = abs(s[ST.WR]) * r
     crossed = v != 0.0 and v1 * v < 0.0
     creeping = abs(v1) < V_STOP and abs(v1) < abs(v) and r_wf < V_STOP and r_wr < V_STOP
+    stopped = False
+    w_end = 0.0
     if (crossed or creeping) and r_wf < V_CAUGHT and r_wr < V_CAUGHT:
         if crossed:
             # it stops inside the step: travel only up to the zero crossing (the step's
             # mid-point distance would run backwards past it)
             s[ST.X] += 0.5 * v * dt * (v / (v - v1)) - 0.5 * (v + v1) * dt
         finish_engine(p, tab, s)          # the engine at the wheels' end speed before booking
+        w_end = s[ST.WE]
+        stopped = True
         ke = system_energy(p, s)
         s[ST.V] = 0.0
         s[ST.WF] = 0.0
@@ -280,6 +291,9 @@ def _step_motion(p, tab, s, throttle, brake, gear_cmd, road, dt):
             s[ST.STR] = 0.0
             _set_holding(s, fx, fz_f, fz_r)
     finish_engine(p, tab, s)
+    if not stopped:
+        w_end = s[ST.WE]
+    return w_end
 
 
 @jit
