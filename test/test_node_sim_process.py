@@ -228,10 +228,12 @@ def test_reset_restores_the_initial_state(ros, launch_exe, params_file):
     session.send('throttle', 1.0)
     assert ros.spin_until(lambda: session.odom.last.twist.twist.linear.x > 3.0, 60.0)
     client = ros.node.create_client(Trigger, '/sim/reset')
-    response = ros.call(client, Trigger.Request())
-    assert response.success, response.message
+    # the samples before the call (the call spins: one published after the reset may arrive
+    # before it returns, so the count is taken first)
     n0 = len(session.odom.messages)
     assert session.odom.messages[n0 - 1].pose.pose.position.x > 1.0
+    response = ros.call(client, Trigger.Request())
+    assert response.success, response.message
     # Samples already in flight may still arrive; then the distance restarts from 0.
     assert ros.spin_until(lambda: any(m.pose.pose.position.x < 0.05
                                       for m in session.odom.messages[n0:]), 30.0)
