@@ -3,8 +3,10 @@ once and its result lands at its index, the workers are kept between batches and
 an exception other than ``Exception`` stops the batch, and a forked child makes workers of its
 own. The oracle is the serial list of the jobs' results and the threads' identities."""
 
+import sys
 import threading
 import time
+import traceback
 
 import pytest
 
@@ -80,14 +82,17 @@ def test_a_batch_s_results_are_not_kept_by_its_workers():
     assert [r() for r in made] == [None] * 8
 
 
-def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
-    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
-    n = bt.idle_workers() + 2          # every idle worker and a new one: all wait IDLE_S next
+def every_idle_worker_takes_a_task(new: int) -> int:
+    """A batch in which every idle worker and ``new`` new ones take one task each (each
+    thread's first job waits for all of them), so each waits the current IDLE_S next; returns
+    the threads that ran it (the caller one of them)."""
+    settled()
+    n = bt.idle_workers() + new + 1
     seen = set()
     lock = threading.Lock()
 
-    def job(i):                        # each thread's first job waits for all n: each worker
-        with lock:                     # takes one of the batch's tasks
+    def job(i):
+        with lock:
             seen.add(threading.get_ident())
         deadline = time.monotonic() + 10.0
         while len(seen) < n and time.monotonic() < deadline:
@@ -96,10 +101,28 @@ def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
 
     assert bt.run_jobs(job, 2 * n, n) == list(range(2 * n))
     assert len(seen) == n
-    deadline = time.monotonic() + 10.0
+    return n
+
+
+def all_workers_end(timeout=10.0) -> str:
+    """'' once no worker is alive or counted idle; else what is left."""
+    deadline = time.monotonic() + timeout
     while (bt.idle_workers() or workers_alive()) and time.monotonic() < deadline:
         time.sleep(0.02)
-    assert bt.idle_workers() == 0 and workers_alive() == []
+    if bt.idle_workers() == 0 and workers_alive() == []:
+        return ''
+    frames = sys._current_frames()
+    stacks = [''.join(traceback.format_stack(frames[t.ident])) for t in workers_alive()
+              if t.ident in frames]
+    return (f'after {timeout:g} s: {bt.idle_workers()} idle, alive {workers_alive()}, '
+            f'{bt._TASKS.qsize()} tasks queued, IDLE_S {bt.IDLE_S}, where they wait:\n'
+            + '\n'.join(stacks))
+
+
+def test_a_worker_idle_for_longer_than_idle_s_ends(monkeypatch):
+    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
+    every_idle_worker_takes_a_task(new=1)    # every idle worker and a new one
+    assert not all_workers_end()
     assert bt.run_jobs(lambda i: -i, 3, 2) == [0, -1, -2]    # new workers when none is idle
 
 
@@ -134,73 +157,131 @@ def test_a_forked_child_runs_a_batch_on_workers_of_its_own():
     assert forked_child_status(bt._LOCK, child) == 0
 
 
+def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(monkeypatch):
+    """Two idle workers' waits (the workers' own loop: a wait that ended with a task still
+    queued waits again), the GIL held across both deadlines by this thread, a task that came
+    too late queued between them: each wait ends, one with the task. The worker whose wait
+    ended first used to take the task from under the other, which waited on with its time
+    left, now negative: no timeout (CPython's SimpleQueue; before the fix this test's second
+    thread was still waiting after 3 s). The oracle: what each wait returned, and when."""
+    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
+    every_idle_worker_takes_a_task(new=0)     # no worker of the pool waits with the two
+    assert not all_workers_end()
+    done = {}
+
+    def idle(name, idle_s):                # as _worker waits
+        t = time.monotonic()
+        while True:
+            box = bt._next_task(idle_s)
+            if box is not None or bt._TASKS.empty():
+                break
+        done[name] = (box, time.monotonic() - t)
+
+    first = threading.Thread(target=idle, args=('first', 0.3), daemon=True)
+    second = threading.Thread(target=idle, args=('second', 0.3), daemon=True)
+    t0 = time.monotonic()
+    first.start()
+    time.sleep(0.1)
+    second.start()                         # its deadline 0.1 s after the first's
+    late = []                              # a batch's task once it is over
+    while time.monotonic() - t0 < 0.28:
+        time.sleep(0.005)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1.0)
+    try:
+        while time.monotonic() - t0 < 0.35:    # the first's deadline passes
+            pass
+        bt._TASKS.put(late)
+        while time.monotonic() - t0 < 0.5:     # and the second's
+            pass
+    finally:
+        sys.setswitchinterval(interval)
+    first.join(3.0)
+    second.join(3.0)
+    assert sorted(done) == ['first', 'second'], (done, bt._TASKS.qsize())
+    assert sorted((box is late) for box, _ in done.values()) == [False, True]
+    assert bt._TASKS.empty()
+
+
 class Interrupt(BaseException):
     """Raised where a signal handler's KeyboardInterrupt could land."""
 
 
 def settled(timeout=10.0):
-    """The workers alive once every one is idle or ended (the queued tasks served)."""
+    """The workers alive once every one is idle or ended and the queued tasks served (a task
+    that came too late is taken by an idle worker when it wakes, after its batch returned)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         alive = workers_alive()
-        if bt.idle_workers() == len(alive):
+        if bt.idle_workers() == len(alive) and (bt._TASKS.empty() or not alive):
             return alive
         time.sleep(0.01)
     return workers_alive()
 
 
-@pytest.mark.parametrize('at', ['put', 'start'])
-@pytest.mark.parametrize('nth', [0, 1, 2])
-def test_an_interrupt_while_a_batch_starts_stops_it_and_leaks_no_worker(monkeypatch, at, nth):
+INTERRUPT_CASES = ([('put', nth, idle) for nth in (0, 1, 2) for idle in (0, 2)]
+                   + [('start', nth, 0) for nth in (0, 1, 2)])
+
+
+@pytest.mark.parametrize('at, nth, idle', INTERRUPT_CASES)
+def test_an_interrupt_while_a_batch_starts_stops_it_and_leaks_no_worker(monkeypatch, at, nth,
+                                                                        idle):
     """A KeyboardInterrupt (here ``Interrupt``) or a failed ``Thread.start`` between the calls
     that start a batch: no job starts after it, it is raised in the caller, and every worker
     is idle or ends (before: the workers sent a task ran the whole batch on in the background,
     the ones taken but not sent one waited forever, idle by no count). The oracle: the jobs
-    that ran, the threads alive and their count of idle."""
+    that ran, the threads alive and their count of idle. It starts with ``idle`` idle
+    workers of its own (none where each task needs a new thread): one left by an earlier
+    test waits the IDLE_S of its time (30 s) before it ends, longer than the wait below.
+    The CI run of stop 26 failed here, 'assert 1 == 0', on that or on the SimpleQueue wait
+    of the test above."""
     monkeypatch.setattr(bt, 'IDLE_S', 0.2)
-    settled()
-    calls = [0]
-    if at == 'put':
-        queue_cls = type(bt._TASKS)
+    every_idle_worker_takes_a_task(new=0)
+    assert not all_workers_end()
+    if idle:         # idle workers, waiting IDLE_S, that take the batch's first tasks
+        every_idle_worker_takes_a_task(new=idle)
+    assert bt.idle_workers() == idle
+    with monkeypatch.context() as patched:    # undone after the batch; IDLE_S stays 0.2
+        calls = [0]
+        if at == 'put':
+            queue_cls = type(bt._TASKS)
 
-        class Failing:
-            def __init__(self, inner):
-                self.inner = inner
+            class Failing:
+                def __init__(self, inner):
+                    self.inner = inner
 
-            def put(self, item):
-                self.inner.put(item)
-                calls[0] += 1
-                if calls[0] == nth + 1:
-                    raise Interrupt       # just after a put returned, as a signal would
+                def put(self, item):
+                    self.inner.put(item)
+                    calls[0] += 1
+                    if calls[0] == nth + 1:
+                        raise Interrupt       # just after a put returned, as a signal would
 
-            def __getattr__(self, name):
-                return getattr(self.inner, name)
+                def __getattr__(self, name):
+                    return getattr(self.inner, name)
 
-        assert queue_cls is not Failing
-        monkeypatch.setattr(bt, '_TASKS', Failing(bt._TASKS))
-    else:
-        real = threading.Thread
+            assert queue_cls is not Failing
+            patched.setattr(bt, '_TASKS', Failing(bt._TASKS))
+        else:
+            real = threading.Thread
 
-        class Thread(real):
-            def start(self):
-                calls[0] += 1
-                if calls[0] == nth + 1:
-                    raise RuntimeError("can't start new thread")
-                super().start()
+            class Thread(real):
+                def start(self):
+                    calls[0] += 1
+                    if calls[0] == nth + 1:
+                        raise RuntimeError("can't start new thread")
+                    super().start()
 
-        monkeypatch.setattr(bt.threading, 'Thread', Thread)
-    ran = []
+            patched.setattr(bt.threading, 'Thread', Thread)
+        ran = []
 
-    def job(i):
-        ran.append(i)
-        time.sleep(0.02)
-        return i
+        def job(i):
+            ran.append(i)
+            time.sleep(0.02)
+            return i
 
-    with pytest.raises(Interrupt if at == 'put' else RuntimeError):
-        bt.run_jobs(job, 30, 4)
-    n_ran = len(ran)
-    monkeypatch.undo()
-    monkeypatch.setattr(bt, 'IDLE_S', 0.2)
+        with pytest.raises(Interrupt if at == 'put' else RuntimeError):
+            bt.run_jobs(job, 30, 4)
+        n_ran = len(ran)
     time.sleep(0.2)
     assert len(ran) == n_ran and n_ran < 30        # nothing ran on after the caller raised
     alive = settled()
@@ -208,7 +289,4 @@ def test_an_interrupt_while_a_batch_starts_stops_it_and_leaks_no_worker(monkeypa
     assert bt.run_jobs(lambda i: i * 3, 6, 3) == [0, 3, 6, 9, 12, 15]
     alive = settled()                              # the tasks that came too late served
     assert bt.idle_workers() == len(alive) and bt._TASKS.empty()
-    deadline = time.monotonic() + 10.0             # and, idle for IDLE_S, every worker ends
-    while (bt.idle_workers() or workers_alive()) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert bt.idle_workers() == 0 and workers_alive() == []
+    assert not all_workers_end()                       # and, idle for IDLE_S, every worker ends

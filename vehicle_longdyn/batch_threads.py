@@ -29,7 +29,9 @@ neither the idle list nor a batch, never ending, or ran the whole batch on in th
 background). Here a task that comes too late (the batch stopped or over) only tells its
 worker that it is idle again, a worker ends after :data:`IDLE_S` with the queue empty, and
 the count of idle workers only changes on a worker's own thread (which no signal
-interrupts). ``concurrent.futures.ThreadPoolExecutor`` kept between batches would do the
+interrupts). The idle workers wait for a task one at a time (:func:`_next_task`: a timed
+``SimpleQueue.get`` that competes with another can wait for ever).
+``concurrent.futures.ThreadPoolExecutor`` kept between batches would do the
 same, but its ``shutdown`` on an interrupt waits for every queued job (or, with
 ``cancel_futures``, needs a future per job) and its workers never end when idle.
 """
@@ -37,12 +39,15 @@ same, but its ``shutdown`` on an interrupt waits for every queued job (or, with
 import os
 import queue
 import threading
+import time
+from typing import Optional
 
 IDLE_S = 30.0
 """A worker without a batch for this long ends."""
 
 _LOCK = threading.Lock()
 _TASKS = queue.SimpleQueue()    # [task, guard, state, left] of a batch per task (empty: over)
+_WAITING = threading.Lock()     # held by the idle worker that waits in _TASKS.get
 _IDLE = [0]         # workers alive and not in a batch (counted by the workers themselves)
 _MADE = [0]         # workers started so far (their names)
 
@@ -110,12 +115,37 @@ def _count_idle(change: int) -> None:
         _IDLE[0] += change
 
 
+def _next_task(idle_s: float) -> Optional[list]:
+    """The next task from the queue, or None after ``idle_s`` with none.
+
+    One idle worker at a time waits in the queue's ``get``; the others wait for
+    :data:`_WAITING`. CPython's ``SimpleQueue.get(timeout=...)`` (3.11 here, and the same
+    code in CPython's newest source) can block for ever when it competes with another
+    getter: the waiter that a ``put`` wakes takes the GIL after its deadline, finds the item
+    taken by a thread that got the GIL first (here another worker whose own wait had just
+    ended, back for the task it saw queued), and waits again with the time left, now
+    negative, which means no timeout. That worker then lived until the next batch's ``put``
+    (1 run in 8 of test_batch_threads.py here). A ``threading.Lock``'s timed ``acquire``
+    has no such flaw, and with one getter no item is taken from under the waiter. The last
+    10 ms are a look without a wait: a wait that short could still turn negative if the
+    thread were preempted inside ``get``."""
+    deadline = time.monotonic() + idle_s
+    if not _WAITING.acquire(timeout=idle_s):
+        return None
+    try:
+        left = deadline - time.monotonic()
+        return _TASKS.get(timeout=left) if left > 0.01 else _TASKS.get_nowait()
+    except queue.Empty:
+        return None
+    finally:
+        _WAITING.release()
+
+
 def _worker() -> None:
     _count_idle(1)
     while True:
-        try:
-            box = _TASKS.get(timeout=IDLE_S)
-        except queue.Empty:
+        box = _next_task(IDLE_S)
+        if box is None:
             with _LOCK:
                 if _TASKS.empty():      # idle for IDLE_S: ends
                     _IDLE[0] -= 1
@@ -156,9 +186,10 @@ def idle_workers() -> int:
 def _after_fork_in_child() -> None:
     # the child has none of the parent's workers (only the forking thread lives on), and a
     # lock another thread held at the fork would stay held
-    global _LOCK, _TASKS
+    global _LOCK, _TASKS, _WAITING
     _LOCK = threading.Lock()
     _TASKS = queue.SimpleQueue()
+    _WAITING = threading.Lock()
     _IDLE[0] = 0
 
 
