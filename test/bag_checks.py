@@ -14,6 +14,8 @@ import os
 from typing import Dict, Optional
 
 from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message
+from mcap.stream_reader import breakup_chunk, StreamReader
 import yaml
 
 NS = 1_000_000_000
@@ -23,6 +25,46 @@ def mcap_path(bag_dir: str) -> str:
     files = [f for f in os.listdir(bag_dir) if f.endswith('.mcap')]
     assert len(files) == 1, files
     return os.path.join(bag_dir, files[0])
+
+
+def _ns(t: int) -> str:
+    return f'{t / NS:.3f}'
+
+
+def chunk_order_report(bag_dir: str, most: int = 3) -> str:
+    """What puts the bag's chunks out of time order: for each chunk (up to ``most``) that
+    starts before one written earlier, its number and log-time span, the latest start before
+    it, and per topic the messages in it logged before that start (count, first..last log
+    time, and the topic's newest log time in the chunks before: how late they came)."""
+    topics: Dict[int, str] = {}
+    chunks = []                 # [(start, end, [(log time, channel id)])]
+    with open(mcap_path(bag_dir), 'rb') as stream:
+        for record in StreamReader(stream, skip_magic=False, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                msgs = [(r.log_time, r.channel_id) for r in breakup_chunk(record)
+                        if isinstance(r, Message)]
+                chunks.append((record.message_start_time, record.message_end_time, msgs))
+            elif isinstance(record, Channel):
+                topics[record.id] = record.topic
+    parts, newest, top = [], {}, None
+    for k, (start, end, msgs) in enumerate(chunks):
+        if top is not None and start < top[1] and len(parts) < most:
+            early: Dict[int, list] = {}
+            for t, cid in msgs:
+                if t < top[1]:
+                    early.setdefault(cid, []).append(t)
+            what = '; '.join(
+                f'{topics.get(cid, cid)} x{len(ts)} at {_ns(ts[0])}..{_ns(ts[-1])} s '
+                f'(its newest before: {_ns(newest[cid]) + " s" if cid in newest else "none"})'
+                for cid, ts in early.items())
+            parts.append(f'chunk {k} [{_ns(start)}..{_ns(end)} s, {len(msgs)} messages] '
+                         f'starts before chunk {top[0]} (at {_ns(top[1])} s); logged before '
+                         f'that: {what}')
+        if top is None or start >= top[1]:
+            top = (k, start)
+        for t, cid in msgs:
+            newest[cid] = max(newest.get(cid, t), t)
+    return ' | '.join(parts) or 'no chunk found out of order'
 
 
 def check_bag(bag_dir: str, *, max_span_s: Optional[float] = None,
@@ -42,7 +84,8 @@ def check_bag(bag_dir: str, *, max_span_s: Optional[float] = None,
                 n = int.from_bytes(message.data[4:8], 'little')
                 last_json[channel.topic] = message.data[8:8 + n - 1].decode()
         chunk_starts = [c.message_start_time for c in summary.chunk_indexes]
-    assert chunk_starts == sorted(chunk_starts), f'{bag_dir}: chunks out of time order'
+    assert chunk_starts == sorted(chunk_starts), \
+        f'{bag_dir}: chunks out of time order: {chunk_order_report(bag_dir)}'
     counts = {topic: len(t) for topic, t in times.items()}
     stats = {summary.channels[cid].topic: n
              for cid, n in summary.statistics.channel_message_counts.items() if n}
