@@ -135,3 +135,77 @@ def test_the_procedure_sees_each_speed_sample_within_a_tick_while_the_bag_holds(
             assert ('/speed', t) in [(top, tt) for top, tt, _ in order[i - 5:i]]
             markers.append((obj['event'], obj['run'], t // SIM_TICK))
     assert markers == expected
+
+
+def coastdown_on_sim_time(ros, bag, **params):
+    """The node on sim time without a sim (it drives at once), its callbacks fed by hand."""
+    return CoastdownNode(context=ros.context, parameter_overrides=[
+        Parameter('output', value=str(bag)), Parameter('sim_node', value=''),
+        Parameter('use_sim_time', value=True), Parameter('runs', value=2),
+        Parameter('start_speed', value=20.0), Parameter('end_speed', value=15.0),
+        *[Parameter(name, value=value) for name, value in params.items()]])
+
+
+def feed_ticks(node, ticks, first_sim_ns, names, commands=True):
+    """``/clock`` and the outputs ``names`` of ``ticks`` (the soak's timing) at sim times from
+    ``first_sim_ns``, and the node's own four commands every second tick (as its
+    subscriptions take them); returns the sim time of the last tick."""
+    feed = {name: node._recorder(name) for name in
+            (*names, *(('throttle', 'brake', 'gear', 'road_grade') if commands else ()))}
+    sim = first_sim_ns
+    for k in ticks:
+        source = T0 + k * WALL_TICK
+        sim = first_sim_ns + k * SIM_TICK
+        node._on_clock(Clock(clock=Time(sec=sim // 10**9, nanosec=sim % 10**9)),
+                       {'source_timestamp': source})
+        for i, name in enumerate(names):
+            msg = Int8(data=1) if name == 'current_gear' else Float64(data=10.0 + k / 100)
+            feed[name](msg, {'source_timestamp': source + 1 + i})
+        if commands and k % 2 == 0:
+            command = node.procedure.command
+            for i, (name, msg) in enumerate(
+                    (('throttle', Float64(data=command.throttle)),
+                     ('brake', Float64(data=command.brake)), ('gear', Int8(data=command.gear)),
+                     ('road_grade', Float64(data=command.road_grade)))):
+                feed[name](msg, {'source_timestamp': source + 100 + i})
+    return sim
+
+
+def markers_of(bag):
+    with open(mcap_path(str(bag)), 'rb') as stream:
+        return [(message.log_time, json.loads(message.data[8:-1].decode()))
+                for _, channel, message in make_reader(stream).iter_messages()
+                if channel.topic == '/coastdown/run_marker']
+
+
+def test_an_interrupt_while_speed_stalls_leaves_the_bag_in_time_order(ros, tmp_path):
+    """Ctrl-C while speed lags the other topics (the CI failure of session 11, trial cd2 of
+    test_signals_at_random_moments_leave_a_valid_bag: "chunks out of time order"). The bag's
+    stamper holds the others for speed (an every-tick stream), so up to the interrupt all is
+    in publication order; the interrupt writes what is held (up to the newest clock sample,
+    tick 300 here) and then the run's partial marker at its last speed sample (tick 199, 2 s
+    of sim time before), which opened a chunk starting before the one before it. Measured in
+    the soak under load (real_time_factor 24): speed's newest sample up to 1.46 s of sim time
+    behind the newest clock sample (a reliable repair: 2.3 s, session 11's trial 38). The
+    marker is now logged at the bag's newest log time (the interrupt); its time_ns and the
+    run's end_ns are still the last speed sample."""
+    bag = tmp_path / 'bag'
+    node = coastdown_on_sim_time(ros, bag)
+    sim0 = 100 * 10**9
+    try:
+        feed_ticks(node, range(1, 200), sim0,
+                   ('speed', 'wheel_speed', 'tractive_force', 'current_gear'))
+        assert node.procedure.command.throttle > 0           # accelerating for run 1
+        last = feed_ticks(node, range(200, 301), sim0,
+                          ('wheel_speed', 'tractive_force', 'current_gear'))
+        assert node.interrupted() == 0
+    finally:
+        node.destroy_node()
+    check_bag(str(bag), max_gap_s=SIM_TICK / 1e9)
+    end = sim0 + 199 * SIM_TICK                             # speed's last sample
+    (marker,) = markers_of(bag)
+    assert marker == (last, {'run': 1, 'event': 'partial', 'direction': 1, 'time_ns': end,
+                             'speed_m_per_s': 11.99})
+    meta = read_metadata(bag, '/coastdown/metadata')
+    assert [(r['start_ns'], r['end_ns'], r['status']) for r in meta['runs']] == \
+        [(None, end, 'partial')]

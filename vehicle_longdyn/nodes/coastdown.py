@@ -77,8 +77,10 @@ publication time of the sample that triggered it (in time order with the held me
 Publisher and node must share a system clock (one host, or synchronised hosts).
 
 Ctrl-C or SIGTERM at any moment: the run in progress is marked partial (marker and metadata),
-ending at its last speed sample received; the bag is closed (MCAP summary and metadata.yaml
-written) and the node exits 0.
+ending at its last speed sample received; what the stamper held is written, then the marker,
+logged at the newest log time of the bag (its ``time_ns`` is the run's end, older when speed
+lagged the other topics), so the bag stays in time order; the bag is closed (MCAP summary and
+metadata.yaml written) and the node exits 0.
 """
 
 from __future__ import annotations
@@ -304,14 +306,20 @@ class CoastdownNode(Node):
                 'with the sim; lower its real_time_factor or rate_hz')
 
     def _marker(self, marker: Marker) -> None:
-        """Publish a marker; into the bag now, or (sim time, not closing) through the bag's
-        stamper at the publication time of the sample that triggered it."""
+        """Publish a marker; into the bag now (at an interrupt: at the newest log time, or
+        later), or (sim time) through the bag's stamper at the publication time of the sample
+        that triggered it."""
         record, speed = marker.run, marker.speed_m_per_s
         obj = {'run': record.run, 'event': marker.event, 'direction': record.direction,
                'time_ns': marker.time_ns,
                'speed_m_per_s': None if speed is None else round(speed, 6)}
         text = json.dumps(obj, sort_keys=True)
-        if self._decided_source is None or self._closing:
+        if self._closing:
+            # the interrupt's partial marker, after what was held is written: logged at the
+            # newest log time (the run's last speed sample, its time_ns, may be older: speed
+            # lagged the streams the stamper held for it)
+            self._write_marker((max(marker.time_ns, self._bag.last_ns or 0), text))
+        elif self._decided_source is None:
             self._write_marker((marker.time_ns, text))
         else:
             self._stamper.push(self._decided_source, (Marker, (marker.time_ns, text)))
