@@ -209,3 +209,46 @@ def test_an_interrupt_while_speed_stalls_leaves_the_bag_in_time_order(ros, tmp_p
     meta = read_metadata(bag, '/coastdown/metadata')
     assert [(r['start_ns'], r['end_ns'], r['status']) for r in meta['runs']] == \
         [(None, end, 'partial')]
+
+
+SPEED_STALL = range(250, 400)   # speed 150 ticks (3 s of sim time) behind, then its backlog
+
+
+def test_a_start_decided_on_a_late_speed_sample_is_logged_in_time_order(ros, tmp_path):
+    """speed behind current_gear (on time) while the run's start is decided (the second
+    cause of "chunks out of time order" in the soak, trial 15 of session 12: a start marker
+    logged 1.7 s of sim time after the bag had passed it). The start's marker went through
+    the bag's stamper at the publication time of the newest sample decided, current_gear's,
+    not of the speed sample it is at: it was released late, at its own older log time. The
+    oracle is the trace of the first test: the start 50 ticks after neutral, at 276 (inside
+    the stall), and a partial marker at the interrupt, the last speed sample (500)."""
+    bag = tmp_path / 'bag'
+    node = coastdown_on_sim_time(ros, bag, runs=1, speed_margin=1.0, settle_time_s=1.0)
+    feed = {name: node._recorder(name) for name in
+            ('speed', 'wheel_speed', 'tractive_force', 'current_gear')}
+    backlog = []
+    try:
+        for k in range(1, 501):
+            source = T0 + k * WALL_TICK
+            sim = k * SIM_TICK
+            node._on_clock(Clock(clock=Time(sec=sim // 10**9, nanosec=sim % 10**9)),
+                           {'source_timestamp': source})
+            if k == SPEED_STALL.stop:               # the stalled queue arrives
+                for msg, pub in backlog:
+                    feed['speed'](msg, {'source_timestamp': pub})
+            for i, name in enumerate(feed):
+                value = gear_of(k) if name == 'current_gear' else speed_centi(k) / 100
+                msg = (Int8 if name == 'current_gear' else Float64)(data=value)
+                if name == 'speed' and k in SPEED_STALL:
+                    backlog.append((msg, source + 1 + i))
+                else:
+                    feed[name](msg, {'source_timestamp': source + 1 + i})
+        assert node.interrupted() == 0
+    finally:
+        node.destroy_node()
+    check_bag(str(bag), max_gap_s=SIM_TICK / 1e9)
+    assert [(t // SIM_TICK, m['event'], m['time_ns'] // SIM_TICK) for t, m in markers_of(bag)] \
+        == [(276, 'start', 276), (500, 'partial', 500)]
+    meta = read_metadata(bag, '/coastdown/metadata')
+    assert [(r['start_ns'], r['end_ns'], r['status']) for r in meta['runs']] == \
+        [(276 * SIM_TICK, 500 * SIM_TICK, 'partial')]

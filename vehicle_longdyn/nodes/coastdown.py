@@ -181,6 +181,7 @@ class CoastdownNode(Node):
         self._stamper = ClockStamper(CLOCK_HISTORY, hold_streams=OUTPUT_TOPICS)
         self._inputs = ClockStamper(CLOCK_HISTORY)
         self._decided_source: Optional[int] = None  # publication time of its newest sample
+        self._sample_source: Optional[int] = None   # that of the speed sample deciding now
         self._speed_grid = StampGrid('speed_samples')
         self._grid = self._speed_grid.counts
         self._last_speed: Optional[float] = None     # the newest speed recorded, m/s
@@ -291,7 +292,13 @@ class CoastdownNode(Node):
         if stamp_ns >= self._last_ns:
             self._last_ns, self._decided_source = stamp_ns, source_ns
         if name == 'speed':
-            self._apply(self.procedure.on_speed(stamp_ns, float(value)))
+            # its markers go into the bag at its publication time (it may be behind
+            # current_gear's newest: at that one they came late, chunks out of time order)
+            self._sample_source = source_ns
+            try:
+                self._apply(self.procedure.on_speed(stamp_ns, float(value)))
+            finally:
+                self._sample_source = None
         elif name == 'current_gear':
             self.procedure.on_gear(int(value))
 
@@ -319,10 +326,13 @@ class CoastdownNode(Node):
             # newest log time (the run's last speed sample, its time_ns, may be older: speed
             # lagged the streams the stamper held for it)
             self._write_marker((max(marker.time_ns, self._bag.last_ns or 0), text))
-        elif self._decided_source is None:
-            self._write_marker((marker.time_ns, text))
-        else:
-            self._stamper.push(self._decided_source, (Marker, (marker.time_ns, text)))
+        else:       # at the sample that triggered it, else (a failure) the newest decided
+            source = self._decided_source if self._sample_source is None \
+                else self._sample_source
+            if source is None:
+                self._write_marker((marker.time_ns, text))
+            else:
+                self._stamper.push(source, (Marker, (marker.time_ns, text)))
         self._publish_live(self._pub_marker, String(data=text))
         self.get_logger().info(f'run {record.run} ({"+" if record.direction > 0 else "-"}): '
                                f'{marker.event} at {marker.time_ns / NS_PER_S:.3f} s, speed '
