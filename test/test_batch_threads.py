@@ -157,16 +157,9 @@ def test_a_forked_child_runs_a_batch_on_workers_of_its_own():
     assert forked_child_status(bt._LOCK, child) == 0
 
 
-def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(monkeypatch):
-    """Two idle workers' waits (the workers' own loop: a wait that ended with a task still
-    queued waits again), the GIL held across both deadlines by this thread, a task that came
-    too late queued between them: each wait ends, one with the task. The worker whose wait
-    ended first used to take the task from under the other, which waited on with its time
-    left, now negative: no timeout (CPython's SimpleQueue; before the fix this test's second
-    thread was still waiting after 3 s). The oracle: what each wait returned, and when."""
-    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
-    every_idle_worker_takes_a_task(new=0)     # no worker of the pool waits with the two
-    assert not all_workers_end()
+def two_idle_waits_and_a_late_task():
+    """One round of the test below: what each wait returned and how long it took, and whether
+    the task was queued between the two deadlines (this thread on time)."""
     done = {}
 
     def idle(name, idle_s):                # as _worker waits
@@ -182,7 +175,8 @@ def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(mo
     t0 = time.monotonic()
     first.start()
     time.sleep(0.1)
-    second.start()                         # its deadline 0.1 s after the first's
+    t1 = time.monotonic()
+    second.start()                         # its deadline about 0.1 s after the first's
     late = []                              # a batch's task once it is over
     while time.monotonic() - t0 < 0.28:
         time.sleep(0.005)
@@ -191,6 +185,7 @@ def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(mo
     try:
         while time.monotonic() - t0 < 0.35:    # the first's deadline passes
             pass
+        put = time.monotonic()
         bt._TASKS.put(late)
         while time.monotonic() - t0 < 0.5:     # and the second's
             pass
@@ -198,9 +193,36 @@ def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(mo
         sys.setswitchinterval(interval)
     first.join(3.0)
     second.join(3.0)
-    assert sorted(done) == ['first', 'second'], (done, bt._TASKS.qsize())
-    assert sorted((box is late) for box, _ in done.values()) == [False, True]
-    assert bt._TASKS.empty()
+    between = t0 + 0.3 < put < t1 + 0.3
+    if not between:
+        while not bt._TASKS.empty():       # both ended without it
+            bt._TASKS.get_nowait()
+    return {name: (box is late, elapsed) for name, (box, elapsed) in done.items()}, between
+
+
+def test_an_idle_wait_ends_when_another_worker_takes_the_task_at_its_deadline(monkeypatch):
+    """Two idle workers' waits (the workers' own loop: a wait that ended with a task still
+    queued waits again), the GIL held across both deadlines by this thread, a task that came
+    too late queued between them: each wait ends, one with the task. The worker whose wait
+    ended first used to take the task from under the other, which waited on with its time
+    left, now negative: no timeout (CPython's SimpleQueue; before the fix this test's second
+    thread was still waiting after 3 s). The oracle: what each wait returned, and that it
+    ended by the GIL's release (0.5 s) and a margin. A round in which this thread was too
+    late to queue the task between the deadlines is run again."""
+    monkeypatch.setattr(bt, 'IDLE_S', 0.05)
+    every_idle_worker_takes_a_task(new=0)     # no worker of the pool waits with the two
+    assert not all_workers_end()
+    rounds = []
+    for _ in range(5):
+        done, between = two_idle_waits_and_a_late_task()
+        assert sorted(done) == ['first', 'second'], (done, bt._TASKS.qsize())
+        assert all(elapsed < 1.5 for _, elapsed in done.values()), done
+        rounds.append(between)
+        if between:
+            assert sorted(got for got, _ in done.values()) == [False, True], done
+            assert bt._TASKS.empty()
+            break
+    assert rounds[-1], f'the task never queued between the deadlines: {rounds}'
 
 
 class Interrupt(BaseException):
@@ -238,10 +260,11 @@ def test_an_interrupt_while_a_batch_starts_stops_it_and_leaks_no_worker(monkeypa
     monkeypatch.setattr(bt, 'IDLE_S', 0.2)
     every_idle_worker_takes_a_task(new=0)
     assert not all_workers_end()
+    monkeypatch.setattr(bt, 'IDLE_S', 1.0)    # the idle ones live on until the batch
     if idle:         # idle workers, waiting IDLE_S, that take the batch's first tasks
         every_idle_worker_takes_a_task(new=idle)
     assert bt.idle_workers() == idle
-    with monkeypatch.context() as patched:    # undone after the batch; IDLE_S stays 0.2
+    with monkeypatch.context() as patched:    # undone after the batch; IDLE_S stays 1.0
         calls = [0]
         if at == 'put':
             queue_cls = type(bt._TASKS)

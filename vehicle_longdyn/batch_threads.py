@@ -119,8 +119,8 @@ def _next_task(idle_s: float) -> Optional[list]:
     """The next task from the queue, or None after ``idle_s`` with none.
 
     One idle worker at a time waits in the queue's ``get``; the others wait for
-    :data:`_WAITING`. CPython's ``SimpleQueue.get(timeout=...)`` (3.11 here, and the same
-    code in CPython's newest source) can block for ever when it competes with another
+    :data:`_WAITING`. CPython's ``SimpleQueue.get(timeout=...)`` (3.11 here, 3.12 by its
+    source; CPython's main has rewritten it) can block for ever when it competes with another
     getter: the waiter that a ``put`` wakes takes the GIL after its deadline, finds the item
     taken by a thread that got the GIL first (here another worker whose own wait had just
     ended, back for the task it saw queued), and waits again with the time left, now
