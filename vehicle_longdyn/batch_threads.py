@@ -125,10 +125,10 @@ def _next_task(idle_s: float) -> Optional[list]:
     taken by a thread that got the GIL first (here another worker whose own wait had just
     ended, back for the task it saw queued), and waits again with the time left, now
     negative, which means no timeout. That worker then lived until the next batch's ``put``
-    (1 run in 8 of test_batch_threads.py here). A ``threading.Lock``'s timed ``acquire``
-    has no such flaw, and with one getter no item is taken from under the waiter. The last
-    10 ms are a look without a wait: a wait that short could still turn negative if the
-    thread were preempted inside ``get``."""
+    (2 of 15 runs of test_batch_threads.py here, with two idle workers in its interrupt
+    test). A ``threading.Lock``'s timed ``acquire`` has no such flaw, and with one getter no
+    item is taken from under the waiter. The last 10 ms are a look without a wait: a wait
+    that short could still turn negative if the thread were preempted inside ``get``."""
     deadline = time.monotonic() + idle_s
     if not _WAITING.acquire(timeout=idle_s):
         return None

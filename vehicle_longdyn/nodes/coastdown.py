@@ -181,7 +181,6 @@ class CoastdownNode(Node):
         self._stamper = ClockStamper(CLOCK_HISTORY, hold_streams=OUTPUT_TOPICS)
         self._inputs = ClockStamper(CLOCK_HISTORY)
         self._decided_source: Optional[int] = None  # publication time of its newest sample
-        self._sample_source: Optional[int] = None   # that of the speed sample deciding now
         self._speed_grid = StampGrid('speed_samples')
         self._grid = self._speed_grid.counts
         self._last_speed: Optional[float] = None     # the newest speed recorded, m/s
@@ -294,11 +293,7 @@ class CoastdownNode(Node):
         if name == 'speed':
             # its markers go into the bag at its publication time (it may be behind
             # current_gear's newest: at that one they came late, chunks out of time order)
-            self._sample_source = source_ns
-            try:
-                self._apply(self.procedure.on_speed(stamp_ns, float(value)))
-            finally:
-                self._sample_source = None
+            self._apply(self.procedure.on_speed(stamp_ns, float(value)), source_ns)
         elif name == 'current_gear':
             self.procedure.on_gear(int(value))
 
@@ -312,10 +307,10 @@ class CoastdownNode(Node):
                 f'{grid["doubled_stamps"]} doubled stamps so far): this node cannot keep up '
                 'with the sim; lower its real_time_factor or rate_hz')
 
-    def _marker(self, marker: Marker) -> None:
+    def _marker(self, marker: Marker, source_ns: Optional[int] = None) -> None:
         """Publish a marker; into the bag now (at an interrupt: at the newest log time, or
         later), or (sim time) through the bag's stamper at the publication time of the sample
-        that triggered it."""
+        that triggered it (``source_ns``; else the newest decided)."""
         record, speed = marker.run, marker.speed_m_per_s
         obj = {'run': record.run, 'event': marker.event, 'direction': record.direction,
                'time_ns': marker.time_ns,
@@ -326,9 +321,8 @@ class CoastdownNode(Node):
             # newest log time (the run's last speed sample, its time_ns, may be older: speed
             # lagged the streams the stamper held for it)
             self._write_marker((max(marker.time_ns, self._bag.last_ns or 0), text))
-        else:       # at the sample that triggered it, else (a failure) the newest decided
-            source = self._decided_source if self._sample_source is None \
-                else self._sample_source
+        else:
+            source = self._decided_source if source_ns is None else source_ns
             if source is None:
                 self._write_marker((marker.time_ns, text))
             else:
@@ -395,13 +389,14 @@ class CoastdownNode(Node):
                 raise
 
     # ------------------------------------------------------------------ the procedure
-    def _apply(self, actions) -> None:
-        """Carry out what the procedure asks for (publish, mark, turn the wind, finish)."""
+    def _apply(self, actions, source_ns: Optional[int] = None) -> None:
+        """Carry out what the procedure asks for (publish, mark, turn the wind, finish);
+        ``source_ns``: the publication time of the sample it decided on, if one."""
         for action in actions:
             if isinstance(action, Command):
                 self._publish_command()
             elif isinstance(action, Marker):
-                self._marker(action)                # with the metadata into the bag
+                self._marker(action, source_ns)     # with the metadata into the bag
                 self._write_metadata(bag=False)
             elif isinstance(action, SetWind):
                 self._set_wind(action.direction)
